@@ -1,0 +1,43 @@
+"""vfexact: exact, certified safety verification of vector-field navigation policies.
+
+A fixed-wing aircraft follows a grid vector field of commanded headings with a
+bang-bang heading controller (``shared/spec/MODEL.md``).  vfexact answers from
+which configurations ``(x, y, θ)`` it can reach restricted airspace.
+
+Public API:
+
+* :func:`load_scenario`, :class:`Scenario` — scenario files (format version 1);
+* :func:`simulate` — the closed-form reference simulator (float64 or mpmath);
+* :func:`montecarlo` — the sampling baseline;
+* :class:`VfexactError` — root of every error raised on purpose.
+"""
+
+from .errors import InputError, ScenarioError, VfexactError
+from .scenario import CellKind, Outside, Scenario, Tie, load_scenario
+from .sim import Outcome, SimResult, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CellKind",
+    "InputError",
+    "Outcome",
+    "Outside",
+    "Scenario",
+    "ScenarioError",
+    "SimResult",
+    "Tie",
+    "VfexactError",
+    "load_scenario",
+    "montecarlo",
+    "simulate",
+    "__version__",
+]
+
+
+def __getattr__(name):  # lazy: numpy-heavy modules load on first use
+    if name == "montecarlo":
+        from .montecarlo import montecarlo
+
+        return montecarlo
+    raise AttributeError(f"module 'vfexact' has no attribute {name!r}")

@@ -1,0 +1,474 @@
+"""Scenario files (format version 1): load, validate, and write back.
+
+A scenario is the grid map, the navigational policy (one commanded heading
+per free cell), the cell size ``d``, the minimum turning radius ``r`` and the
+``tie`` and ``outside`` rules of the model (``shared/spec/MODEL.md``).  The
+file format is ``shared/spec/scenario.md``.
+
+Numbers are kept exact: headings, ``d`` and ``r`` are :class:`fractions.Fraction`
+read from the file's decimal text, never via a binary float, so that exact
+equalities of headings (errors of 0 and 180 degrees) can be decided exactly.
+
+Indexing is ``(i, j)``: ``i`` the column from the west, ``j`` the row from the
+south.  In the file, ``rows[0]`` is the northernmost row, so cell ``(i, j)`` is
+``rows[ny - 1 - j][i]``.
+"""
+
+from __future__ import annotations
+
+import decimal
+import enum
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Iterator, Sequence
+
+from .errors import ScenarioError
+
+__all__ = [
+    "CellKind",
+    "Tie",
+    "Outside",
+    "Scenario",
+    "load_scenario",
+    "FORMAT_VERSION",
+]
+
+FORMAT_VERSION = 1
+
+_TOP_KEYS = ("vfexact", "name", "cell_size", "turn_radius", "tie", "outside", "rows")
+_REQUIRED = ("vfexact", "cell_size", "turn_radius", "rows")
+
+
+class CellKind(enum.Enum):
+    """What a grid cell is (MODEL.md, "World and grid")."""
+
+    FREE = "free"
+    OBSTACLE = "#"
+    GOAL = "G"
+
+
+class Tie(str, enum.Enum):
+    """What the controller does at a heading error of exactly 180 degrees."""
+
+    BOTH = "both"
+    LEFT = "left"
+    RIGHT = "right"
+
+
+class Outside(str, enum.Enum):
+    """What leaving the map means."""
+
+    OBSTACLE = "obstacle"
+    EXIT = "exit"
+
+
+class _NonFinite:
+    """Marker for NaN / Infinity tokens, which JSON does not allow."""
+
+    def __init__(self, token: str):
+        self.token = token
+
+    def __repr__(self) -> str:  # pragma: no cover - debugging aid
+        return self.token
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, _NonFinite):
+        return value.token
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (int, decimal.Decimal)):
+        return str(value)
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, dict):
+        return "an object"
+    return repr(value)  # pragma: no cover
+
+
+def _exact_number(value: Any) -> Fraction | None:
+    """The exact value of a JSON number, or None if ``value`` is not a finite number."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return Fraction(value)
+    if isinstance(value, decimal.Decimal):
+        if not value.is_finite():
+            return None
+        return Fraction(value)
+    if isinstance(value, float):  # only from in-memory construction
+        if not math.isfinite(value):
+            return None
+        return Fraction(value)
+    if isinstance(value, Fraction):
+        return value
+    return None
+
+
+def fraction_to_decimal_text(q: Fraction) -> str:
+    """Exact decimal text of a fraction whose denominator is 2^a 5^b.
+
+    Raises ``ValueError`` for other denominators (they have no finite decimal).
+    """
+    if q.denominator == 1:
+        return str(q.numerator)
+    den = q.denominator
+    a = b = 0
+    while den % 2 == 0:
+        den //= 2
+        a += 1
+    while den % 5 == 0:
+        den //= 5
+        b += 1
+    if den != 1:
+        raise ValueError(f"{q} has no finite decimal expansion")
+    k = max(a, b)
+    scaled = q * 10**k
+    assert scaled.denominator == 1
+    n = scaled.numerator
+    sign = "-" if n < 0 else ""
+    digits = str(abs(n)).rjust(k + 1, "0")
+    text = f"{sign}{digits[:-k]}.{digits[-k:]}".rstrip("0")
+    return text[:-1] if text.endswith(".") else text
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: map, policy, and model parameters.
+
+    Attributes
+    ----------
+    nx, ny:
+        Number of columns (west to east) and rows (south to north).
+    d, r:
+        Cell size and minimum turning radius in metres, exact.
+    tie, outside:
+        The model's tie and outside rules.
+    name:
+        A label for reports (may be ``None``).
+    grid:
+        ``grid[j][i]`` is the cell ``(i, j)``: a :class:`CellKind` for obstacles
+        and goals, or the commanded heading in degrees as an exact
+        :class:`Fraction` in ``[0, 360)`` for a free cell.  Use
+        :meth:`kind` and :meth:`heading` rather than indexing by hand.
+    """
+
+    nx: int
+    ny: int
+    d: Fraction
+    r: Fraction
+    grid: tuple[tuple[Fraction | CellKind, ...], ...]
+    tie: Tie = Tie.BOTH
+    outside: Outside = Outside.OBSTACLE
+    name: str | None = None
+    source: str = field(default="<rows>", compare=False)
+
+    # -- construction -----------------------------------------------------
+    @classmethod
+    def from_rows(
+        cls,
+        rows: Sequence[Sequence[Any]],
+        *,
+        cell_size: Any,
+        turn_radius: Any,
+        tie: str | Tie = Tie.BOTH,
+        outside: str | Outside = Outside.OBSTACLE,
+        name: str | None = None,
+        source: str = "<rows>",
+    ) -> "Scenario":
+        """Build a scenario from in-memory data laid out as in the file.
+
+        ``rows`` is listed north to south, exactly like the file's ``rows``.
+        Numbers may be ``int``, ``Fraction`` or ``decimal.Decimal``; a
+        ``float`` is taken at its exact binary value (pass a ``Decimal`` or
+        ``Fraction`` for decimal exactness); strings are refused as in the
+        file.  Raises :class:`ScenarioError` on any rule the file format
+        would refuse.
+        """
+        doc: dict[str, Any] = {
+            "vfexact": FORMAT_VERSION,
+            "cell_size": cell_size,
+            "turn_radius": turn_radius,
+            "tie": tie.value if isinstance(tie, Tie) else tie,
+            "outside": outside.value if isinstance(outside, Outside) else outside,
+            "rows": [list(row) for row in rows],
+        }
+        if name is not None:
+            doc["name"] = name
+        return _validate(doc, source)
+
+    # -- queries ----------------------------------------------------------
+    def _cell(self, i: int, j: int) -> Fraction | CellKind:
+        if not (0 <= i < self.nx and 0 <= j < self.ny):
+            raise IndexError(f"cell ({i}, {j}) is outside the {self.nx}x{self.ny} map")
+        return self.grid[j][i]
+
+    def kind(self, i: int, j: int) -> CellKind:
+        """The kind of cell ``(i, j)``."""
+        c = self._cell(i, j)
+        return c if isinstance(c, CellKind) else CellKind.FREE
+
+    def heading(self, i: int, j: int) -> Fraction | None:
+        """Commanded heading of free cell ``(i, j)`` in degrees, exact, in [0, 360); None otherwise."""
+        c = self._cell(i, j)
+        return None if isinstance(c, CellKind) else c
+
+    def in_map(self, i: int, j: int) -> bool:
+        return 0 <= i < self.nx and 0 <= j < self.ny
+
+    def cells(self) -> Iterator[tuple[int, int]]:
+        """All cell indices ``(i, j)``, row by row from the south-west."""
+        for j in range(self.ny):
+            for i in range(self.nx):
+                yield (i, j)
+
+    def free_cells(self) -> list[tuple[int, int]]:
+        """Indices of the free cells, in :meth:`cells` order."""
+        return [(i, j) for (i, j) in self.cells() if self.kind(i, j) is CellKind.FREE]
+
+    @property
+    def width(self) -> Fraction:
+        return self.nx * self.d
+
+    @property
+    def height(self) -> Fraction:
+        return self.ny * self.d
+
+    # -- output -----------------------------------------------------------
+    def to_rows(self) -> list[list[Any]]:
+        """The map north to south as in the file (headings as Fractions)."""
+        out = []
+        for j in reversed(range(self.ny)):
+            row = []
+            for i in range(self.nx):
+                c = self.grid[j][i]
+                row.append(c.value if isinstance(c, CellKind) else c)
+            out.append(row)
+        return out
+
+    def to_json(self, path: str | os.PathLike[str] | None = None) -> str:
+        """The scenario as JSON text of format version 1 (written to ``path`` if given).
+
+        Numbers are written as exact decimals, so ``load_scenario`` of the
+        output gives back an equal :class:`Scenario`.  A value that has no
+        finite decimal (possible only for scenarios built in memory from a
+        ``Fraction`` such as 1/3) is refused with :class:`ScenarioError`.
+        """
+
+        def num(q: Fraction, where: str) -> str:
+            try:
+                return fraction_to_decimal_text(q)
+            except ValueError:
+                raise ScenarioError(
+                    self.source, where, f"{q} has no exact decimal form and cannot be written"
+                ) from None
+
+        lines = ["{", f'  "vfexact": {FORMAT_VERSION},']
+        if self.name is not None:
+            lines.append(f'  "name": {json.dumps(self.name, ensure_ascii=False)},')
+        lines.append(f'  "cell_size": {num(self.d, "cell_size")},')
+        lines.append(f'  "turn_radius": {num(self.r, "turn_radius")},')
+        lines.append(f'  "tie": "{self.tie.value}",')
+        lines.append(f'  "outside": "{self.outside.value}",')
+        lines.append('  "rows": [')
+        rows = self.to_rows()
+        for k, row in enumerate(rows):
+            items = []
+            for i, c in enumerate(row):
+                items.append(json.dumps(c) if isinstance(c, str) else num(c, f"rows[{k}][{i}]"))
+            sep = "," if k + 1 < len(rows) else ""
+            lines.append("    [" + ", ".join(items) + "]" + sep)
+        lines.append("  ]")
+        lines.append("}")
+        text = "\n".join(lines) + "\n"
+        if path is not None:
+            with open(path, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        return text
+
+
+def _reject_duplicates(source: str):
+    def hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in out:
+                raise ScenarioError(source, key, "the key appears more than once")
+            out[key] = value
+        return out
+
+    return hook
+
+
+def loads_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Parse and validate scenario JSON text; ``source`` names it in errors."""
+    try:
+        doc = json.loads(
+            text,
+            parse_float=decimal.Decimal,
+            parse_int=int,
+            parse_constant=_NonFinite,
+            object_pairs_hook=_reject_duplicates(source),
+        )
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(
+            source, None, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
+    except RecursionError:
+        raise ScenarioError(source, None, "not valid JSON: nested too deeply") from None
+    return _validate(doc, source)
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Read and validate a scenario file (``shared/spec/scenario.md``).
+
+    Returns a frozen :class:`Scenario`.  Any broken rule raises
+    :class:`ScenarioError` with one message naming the file, the key or
+    ``rows[k][i]`` entry, what was found and what was expected.
+    """
+    source = os.fspath(path)
+    try:
+        with open(source, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise ScenarioError(source, None, f"cannot read the file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(source, None, f"not UTF-8 text (byte {exc.start})") from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return loads_scenario(text, source)
+
+
+def _positive_length(doc: dict[str, Any], key: str, source: str) -> Fraction:
+    value = doc[key]
+    q = _exact_number(value)
+    if q is None:
+        raise ScenarioError(
+            source, key, f"found {_describe(value)}, expected a finite number > 0 (metres)"
+        )
+    if q <= 0:
+        raise ScenarioError(source, key, f"found {_describe(value)}, expected a number > 0 (metres)")
+    f = float(q)
+    if not (math.isfinite(f) and f > 0 and math.isfinite(1.0 / f)):
+        raise ScenarioError(
+            source, key, f"found {_describe(value)}, which is outside the range vfexact can compute with"
+        )
+    return q
+
+
+def _validate(doc: Any, source: str) -> Scenario:
+    if not isinstance(doc, dict):
+        raise ScenarioError(source, None, f"found {_describe(doc)} at the top level, expected a JSON object")
+    unknown = [k for k in doc if k not in _TOP_KEYS]
+    if unknown:
+        raise ScenarioError(
+            source,
+            unknown[0],
+            f"unknown key; the keys of format version 1 are {', '.join(_TOP_KEYS)}",
+        )
+    for key in _REQUIRED:
+        if key not in doc:
+            raise ScenarioError(source, key, "missing; this key is required")
+
+    version = doc["vfexact"]
+    if isinstance(version, bool) or not isinstance(version, int) or version != FORMAT_VERSION:
+        raise ScenarioError(
+            source, "vfexact", f"found {_describe(version)}, expected the format version, the integer 1"
+        )
+
+    name = doc.get("name")
+    if name is not None and not isinstance(name, str):
+        raise ScenarioError(source, "name", f"found {_describe(name)}, expected a string")
+    if "name" in doc and doc["name"] is None:
+        raise ScenarioError(source, "name", "found null, expected a string")
+
+    d = _positive_length(doc, "cell_size", source)
+    r = _positive_length(doc, "turn_radius", source)
+
+    def choice(key: str, enum_type: type[enum.Enum], default: enum.Enum) -> Any:
+        if key not in doc:
+            return default
+        value = doc[key]
+        valid = [m.value for m in enum_type]  # type: ignore[attr-defined]
+        for member in enum_type:  # type: ignore[attr-defined]
+            if isinstance(value, str) and value == member.value:
+                return member
+        raise ScenarioError(
+            source, key, f"found {_describe(value)}, expected one of {', '.join(json.dumps(v) for v in valid)}"
+        )
+
+    tie = choice("tie", Tie, Tie.BOTH)
+    outside = choice("outside", Outside, Outside.OBSTACLE)
+
+    rows = doc["rows"]
+    if not isinstance(rows, list):
+        raise ScenarioError(source, "rows", f"found {_describe(rows)}, expected an array of rows")
+    if not rows:
+        raise ScenarioError(source, "rows", "is empty, expected at least one row")
+    nx = None
+    for k, row in enumerate(rows):
+        if not isinstance(row, list):
+            raise ScenarioError(source, f"rows[{k}]", f"found {_describe(row)}, expected an array of cells")
+        if not row:
+            raise ScenarioError(source, f"rows[{k}]", "is empty, expected at least one cell")
+        if nx is None:
+            nx = len(row)
+        elif len(row) != nx:
+            raise ScenarioError(
+                source,
+                f"rows[{k}]",
+                f"has {len(row)} entries, expected {nx} like rows[0] (rows must not be ragged)",
+            )
+    assert nx is not None
+    ny = len(rows)
+
+    grid_rows: list[tuple[Fraction | CellKind, ...]] = []
+    any_free = False
+    for j in range(ny):
+        k = ny - 1 - j
+        cells: list[Fraction | CellKind] = []
+        for i, entry in enumerate(rows[k]):
+            if isinstance(entry, str):
+                if entry == "#":
+                    cells.append(CellKind.OBSTACLE)
+                    continue
+                if entry == "G":
+                    cells.append(CellKind.GOAL)
+                    continue
+                raise ScenarioError(
+                    source,
+                    f"rows[{k}][{i}]",
+                    f'found {_describe(entry)}, expected a heading in degrees, "#" (obstacle) or "G" (goal)',
+                )
+            q = _exact_number(entry)
+            if q is None:
+                raise ScenarioError(
+                    source,
+                    f"rows[{k}][{i}]",
+                    f'found {_describe(entry)}, expected a finite heading in degrees, "#" (obstacle) or "G" (goal)',
+                )
+            cells.append(q % 360)
+            any_free = True
+        grid_rows.append(tuple(cells))
+    if not any_free:
+        raise ScenarioError(source, "rows", "has no free cell (every entry is \"#\" or \"G\"); nothing to verify")
+
+    return Scenario(
+        nx=nx,
+        ny=ny,
+        d=d,
+        r=r,
+        grid=tuple(grid_rows),
+        tie=tie,
+        outside=outside,
+        name=name,
+        source=source,
+    )

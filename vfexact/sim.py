@@ -1,0 +1,920 @@
+"""Reference trajectory simulator: closed-form arcs and segments, no time stepping.
+
+This is the independent reference that the rest of vfexact is checked
+against.  It follows one trajectory through the grid exactly as
+``shared/spec/MODEL.md`` describes:
+
+* In a free cell with command ``θc`` the heading error ``e = wrap(θc − θ)``
+  in ``(−180°, 180°]`` selects the path: ``e = 0`` straight (S); ``e > 0``
+  a left turn (L) of radius ``r`` until ``θ = θc``, then straight (LS);
+  ``e < 0`` likewise to the right (R, RS); ``e = 180°`` is a tie, resolved by
+  the scenario's ``tie`` rule (``both`` explores both turns; the start is
+  unsafe if either continuation is).
+* A heading that completed its turn is kept as the *exact* commanded heading
+  (a :class:`~fractions.Fraction` in degrees), so errors of exactly 0 and
+  180° in the next cell are decided exactly, on the scenario's exact
+  headings.  Headings after a partial turn are numbers (radians).
+* Positions inside a cell are kept in cell-local coordinates ``[0, d]²``; a
+  border crossing sets the crossed coordinate exactly to ``0`` or ``d``, so
+  nothing drifts from cell to cell and revisited states compare exactly.
+* Obstacles are closed: touching an obstacle cell's border or vertex reaches
+  it, and so does touching the map edge under ``outside = "obstacle"``.
+  Entering a goal cell is safe.  Under ``outside = "exit"`` leaving the map
+  is safe.  A revisited state (cell, entry point, heading) is a loop, safe.
+  A step budget ends the run as ``budget``: undecided, never safe.
+
+Two arithmetic precisions: IEEE float64 (``digits=None``), and mpmath at a
+chosen number of significant decimal digits (``digits=50``) for re-checking
+borderline cases.  The float path is a reference, not a certificate: it is
+not used to decide a verdict in the exact verifier.
+
+Measure-zero conventions of this simulator (MODEL.md, "Measure-zero cases"),
+each recorded in :attr:`SimResult.events` when it happens:
+
+* a tangential touch (``graze``) of a border: the vehicle stays under its
+  cell's command; if the touched neighbour is an obstacle (or the map edge
+  under ``"obstacle"``) the obstacle is reached;
+* an exit exactly through a vertex: all cells at the vertex are touched; the
+  vehicle passes into the cell its motion (direction, then curvature) goes
+  into; where even that is ambiguous (flying exactly along a grid line) both
+  cells are explored and the worse outcome counts;
+* flying exactly along a grid line: the cell across the line is touched all
+  along, so an obstacle there is reached.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Iterator, Sequence
+
+from .errors import InputError
+from .geometry import Side
+from .scenario import CellKind, Outside, Scenario, Tie
+
+__all__ = [
+    "Outcome",
+    "Piece",
+    "SimResult",
+    "CellPassage",
+    "simulate",
+    "cell_exit",
+    "deg_to_rad",
+]
+
+
+class Outcome(str, enum.Enum):
+    """How a trajectory ends."""
+
+    OBSTACLE = "obstacle"  #: reached restricted airspace (or the map edge under outside="obstacle")
+    GOAL = "goal"  #: entered a goal cell first: safe
+    EXIT = "exit"  #: left the map under outside="exit": safe
+    LOOP = "loop"  #: revisited a state: circulates forever, safe
+    BUDGET = "budget"  #: step budget exhausted: undecided, never safe
+
+    @property
+    def unsafe(self) -> bool:
+        return self is Outcome.OBSTACLE
+
+    @property
+    def decided(self) -> bool:
+        return self is not Outcome.BUDGET
+
+
+# Precedence when several tie continuations end differently: the worst first.
+_PRECEDENCE = {Outcome.OBSTACLE: 0, Outcome.BUDGET: 1, Outcome.LOOP: 2, Outcome.EXIT: 3, Outcome.GOAL: 4}
+
+
+def deg_to_rad(q: Fraction | int | float) -> float:
+    """float64 radians of a heading in degrees; the one conversion every float path uses."""
+    return float(q) * math.pi / 180.0
+
+
+# ---------------------------------------------------------------------------
+# arithmetic backends
+# ---------------------------------------------------------------------------
+
+
+class _FloatOps:
+    name = "float64"
+
+    def __init__(self) -> None:
+        self.pi = math.pi
+        self.two_pi = 2.0 * math.pi
+        self.zero = 0.0
+        self.sin = math.sin
+        self.cos = math.cos
+        self.asin = math.asin
+        self.acos = math.acos
+
+    def num(self, v: Any) -> float:
+        return float(v)
+
+    def rad(self, q: Fraction) -> float:
+        return deg_to_rad(q)
+
+    def mod2pi(self, x: float) -> float:
+        y = math.fmod(x, self.two_pi)
+        if y < 0.0:
+            y += self.two_pi
+        if y >= self.two_pi:  # fmod + two_pi can round up to two_pi
+            y = 0.0
+        return y
+
+    @contextmanager
+    def context(self) -> Iterator[None]:
+        yield
+
+
+class _MpOps:
+    def __init__(self, digits: int) -> None:
+        import mpmath
+
+        self._mpmath = mpmath
+        self.digits = digits
+        self.name = f"mpmath-{digits}"
+
+    @contextmanager
+    def context(self) -> Iterator[None]:
+        mp = self._mpmath.mp
+        with mp.workdps(self.digits):
+            self.pi = +mp.pi
+            self.two_pi = 2 * self.pi
+            self.zero = mp.mpf(0)
+            self.sin = mp.sin
+            self.cos = mp.cos
+            self.asin = mp.asin
+            self.acos = mp.acos
+            yield
+
+    def num(self, v: Any):
+        mp = self._mpmath.mp
+        if isinstance(v, Fraction):
+            return mp.mpf(v.numerator) / v.denominator
+        return mp.mpf(v)
+
+    def rad(self, q: Fraction):
+        return self.num(q) * self.pi / 180
+
+    def mod2pi(self, x):
+        y = self._mpmath.mp.fmod(x, self.two_pi)
+        if y < 0:
+            y += self.two_pi
+        if y >= self.two_pi:
+            y = self.zero
+        return y
+
+
+def _ops_for(digits: int | None):
+    if digits is None:
+        return _FloatOps()
+    if not isinstance(digits, int) or isinstance(digits, bool) or digits < 10:
+        raise InputError(f"digits must be an integer >= 10 (or None for float64), got {digits!r}")
+    return _MpOps(digits)
+
+
+# ---------------------------------------------------------------------------
+# headings: exact (Fraction degrees) or numeric (radians)
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Heading:
+    exact: Fraction | None  # degrees in [0, 360), when exactly known
+    rad: Any  # numeric radians (always set)
+
+    def key(self):
+        return ("x", self.exact) if self.exact is not None else ("f", self.rad)
+
+
+def _exact_heading(ops, q: Fraction) -> _Heading:
+    q = q % 360
+    return _Heading(q, ops.rad(q))
+
+
+def _sincos(ops, h: _Heading):
+    """(sin, cos) of a heading; exact at multiples of 90 degrees for exact headings."""
+    if h.exact is not None:
+        m = h.exact
+        if m == 0:
+            return (ops.zero, ops.zero + 1)
+        if m == 90:
+            return (ops.zero + 1, ops.zero)
+        if m == 180:
+            return (ops.zero, ops.zero - 1)
+        if m == 270:
+            return (ops.zero - 1, ops.zero)
+    return (ops.sin(h.rad), ops.cos(h.rad))
+
+
+# ---------------------------------------------------------------------------
+# one cell
+# ---------------------------------------------------------------------------
+
+# local side lines: (side, axis 0=x 1=y, value is d (True) or 0 (False))
+_LINES = ((Side.W, 0, False), (Side.E, 0, True), (Side.S, 1, False), (Side.N, 1, True))
+
+
+@dataclass(frozen=True)
+class _Step:
+    """The closed-form path of one cell from a local entry configuration."""
+
+    path_type: str  # S, L, R, LS, RS
+    sigma: int  # +1 left, -1 right, 0 straight
+    exit_x: Any
+    exit_y: Any
+    exit_heading: _Heading
+    exit_sides: tuple[Side, ...]  # 1 side, or 2 at a vertex
+    exit_dir: tuple[Any, Any]  # unit velocity at exit
+    exit_sigma: int  # curvature at exit (0 if the last part is straight)
+    center: tuple[Any, Any] | None
+    turn: Any  # turned angle (radians) on the arc, 0 for S
+    switch: tuple[Any, Any] | None  # end of the arc for CS paths
+    touches: tuple[Side, ...]  # sides touched before the exit (grazes, along-line)
+    events: tuple[str, ...]
+
+
+def _on_lines(ops, x, y, d) -> tuple[Side, ...]:
+    out = []
+    for side, axis, high in _LINES:
+        v = x if axis == 0 else y
+        if v == (d if high else ops.zero):
+            out.append(side)
+    return tuple(out)
+
+
+def _straight(ops, d, x, y, h: _Heading):
+    """Exit of a straight segment from local (x, y): (t, ex, ey, sides, touches, events)."""
+    s, c = _sincos(ops, h)
+    zero = ops.zero
+    best = None
+    cands = []
+    if c > 0:
+        cands.append(((d - x) / c, Side.E))
+    elif c < 0:
+        cands.append(((zero - x) / c, Side.W))
+    if s > 0:
+        cands.append(((d - y) / s, Side.N))
+    elif s < 0:
+        cands.append(((zero - y) / s, Side.S))
+    assert cands, "a heading has a nonzero component"
+    best = min(t for t, _ in cands)
+    if best < 0:
+        best = zero
+    sides = tuple(sd for t, sd in cands if t == best)
+    ex = x + best * c
+    ey = y + best * s
+    ex = min(max(ex, zero), d)
+    ey = min(max(ey, zero), d)
+    for sd in sides:
+        if sd is Side.E:
+            ex = d
+        elif sd is Side.W:
+            ex = zero
+        elif sd is Side.N:
+            ey = d
+        else:
+            ey = zero
+    all_sides = _on_lines(ops, ex, ey, d)
+    touches = []
+    events = []
+    # flying along a grid line: the position stays on a side line
+    if c == 0 and (x == zero or x == d):
+        touches.append(Side.W if x == zero else Side.E)
+    if s == 0 and (y == zero or y == d):
+        touches.append(Side.S if y == zero else Side.N)
+    if touches and best > 0:
+        events.append("along_line")
+    exit_sides = tuple(sd for sd in all_sides if sd not in touches) or all_sides
+    if len(all_sides) > 1:
+        events.append("vertex")
+    return best, ex, ey, all_sides, tuple(touches), tuple(events), (c, s)
+
+
+def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
+    """First outward crossing of each side line by the turning circle.
+
+    Returns ``(alpha, sides, grazes)``: the smallest turned angle in [0, 2π)
+    at which the arc leaves the cell, the sides it leaves through (two at a
+    vertex, ``()`` if it never leaves), and the (angle, side) of tangential
+    touches.
+    """
+    sh, ch = _sincos(ops, h)
+    cx = x - sigma * r * sh
+    cy = y + sigma * r * ch
+    zero = ops.zero
+    pi = ops.pi
+    sols: list[tuple[Any, Side]] = []
+    grazes: list[tuple[Any, Side]] = []
+    on = _on_lines(ops, x, y, d)
+    for side in (Side.W, Side.E, Side.S, Side.N):
+        if side in on:
+            # Start point on this line: use the tangent-chord angle, exact in form.
+            # Velocity component along the outward normal.
+            vout = {Side.W: -ch, Side.E: ch, Side.S: -sh, Side.N: sh}[side]
+            # component along the direction the turn rotates the velocity
+            # rotating velocity by +90deg*sigma gives the acceleration direction
+            aout = {Side.W: sigma * sh, Side.E: -sigma * sh, Side.S: -sigma * ch, Side.N: sigma * ch}[side]
+            if vout > 0 or (vout == 0 and aout > 0):
+                sols.append((zero, side))
+                continue
+            if vout == 0:
+                # tangent, curving inward: a full circle returns here tangentially
+                grazes.append((ops.two_pi, side))
+                continue
+            # moving inward: the circle comes back to this line (tangent-chord angle)
+            sols.append((_chord_angle(ops, side, sh, ch, sigma), side))
+            continue
+        if side is Side.E:
+            k = sigma * (d - cx) / r
+        elif side is Side.W:
+            k = sigma * (zero - cx) / r
+        elif side is Side.N:
+            k = sigma * (cy - d) / r
+        else:
+            k = sigma * cy / r
+        if k > 1 or k < -1:
+            continue
+        if side is Side.E:
+            phi = ops.asin(k)
+        elif side is Side.W:
+            phi = pi - ops.asin(k)
+        elif side is Side.N:
+            phi = ops.acos(k)
+        else:
+            phi = -ops.acos(k)
+        alpha = ops.mod2pi(sigma * (phi - h.rad))
+        if k == 1 or k == -1:
+            grazes.append((alpha, side))
+        else:
+            sols.append((alpha, side))
+    if not sols:
+        return None, (), grazes, (cx, cy)
+    amin = min(a for a, _ in sols)
+    sides = tuple(sd for a, sd in sols if a == amin)
+    return amin, sides, grazes, (cx, cy)
+
+
+def _chord_angle(ops, side: Side, sh, ch, sigma: int):
+    """Turned angle at which the circle through a point on ``side`` returns to that line.
+
+    The tangent-chord theorem: the arc from the point back to the line spans
+    twice the angle between the velocity and the line, measured in the
+    turning direction.  For side W (line direction north = +90°, inward
+    headings in (-90°, 90°)): a left turn returns after 2(90° − θ), a right
+    turn after 2(θ + 90°).  The other sides follow by a quarter turn.
+    """
+    # angle of the velocity relative to the side's "low" inward direction
+    # W: low = -90, S: low = 0, E: low = 90, N: low = 180 (geometry.HEADING_RANGE_DEG)
+    # u = angle of velocity measured from the low end, in (0, pi): computed from (sh, ch)
+    if side is Side.W:  # low direction (0,-1)
+        cu, su = -sh, ch  # cos(theta - (-90)) = -sin theta ; sin(theta+90) = cos theta
+    elif side is Side.S:  # low direction (1, 0)
+        cu, su = ch, sh
+    elif side is Side.E:  # low direction (0, 1)
+        cu, su = sh, -ch
+    else:  # N, low direction (-1, 0)
+        cu, su = -ch, -sh
+    # u in (0, pi) since the velocity points inward (su > 0)
+    u = ops.acos(max(min(cu, ops.zero + 1), ops.zero - 1))
+    return 2 * (ops.pi - u) if sigma > 0 else 2 * u
+
+
+def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount) -> _Step:
+    """Path in one cell for a given turn direction (sigma) and turn amount (radians)."""
+    if sigma == 0:
+        t, ex, ey, sides, touches, events, vel = _straight(ops, d, x, y, h)
+        return _Step("S", 0, ex, ey, h, sides, vel, 0, None, ops.zero, None, touches, events)
+    alpha, sides, grazes, center = _arc_exit(ops, d, r, x, y, h, sigma)
+    cx, cy = center
+    events: list[str] = []
+    touches: list[Side] = []
+    if alpha is not None and alpha < amount:
+        # C path: leaves before completing the turn
+        phi = h.rad + sigma * alpha
+        ex = cx + sigma * r * ops.sin(phi)
+        ey = cy - sigma * r * ops.cos(phi)
+        ex, ey = _snap(ops, d, ex, ey, sides)
+        for a, sd in grazes:
+            if a < alpha:
+                touches.append(sd)
+                events.append("graze")
+        all_sides = _on_lines(ops, ex, ey, d)
+        if len(all_sides) > 1:
+            events.append("vertex")
+        eh = _Heading(None, ops.mod2pi(phi))
+        vel = (ops.cos(phi), ops.sin(phi))
+        return _Step(
+            "L" if sigma > 0 else "R", sigma, ex, ey, eh, all_sides, vel, sigma,
+            (cx, cy), alpha, None, tuple(touches), tuple(events),
+        )
+    # the turn completes inside the cell (or exactly on its border)
+    for a, sd in grazes:
+        if a < amount:
+            touches.append(sd)
+            events.append("graze")
+    hc = _exact_heading(ops, theta_c)
+    sc, cc = _sincos(ops, hc)
+    wx = cx + sigma * r * sc
+    wy = cy - sigma * r * cc
+    zero = ops.zero
+    wx = min(max(wx, zero), d)
+    wy = min(max(wy, zero), d)
+    t, ex, ey, sides2, touches2, events2, vel = _straight(ops, d, wx, wy, hc)
+    return _Step(
+        "LS" if sigma > 0 else "RS", sigma, ex, ey, hc, sides2, vel, 0,
+        (cx, cy), amount, (wx, wy), tuple(touches) + touches2, tuple(events) + events2,
+    )
+
+
+def _snap(ops, d, ex, ey, sides):
+    zero = ops.zero
+    ex = min(max(ex, zero), d)
+    ey = min(max(ey, zero), d)
+    for sd in sides:
+        if sd is Side.E:
+            ex = d
+        elif sd is Side.W:
+            ex = zero
+        elif sd is Side.N:
+            ey = d
+        elif sd is Side.S:
+            ey = zero
+    return ex, ey
+
+
+def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, Any, bool]]:
+    """The (sigma, turn amount, is_tie) continuations of heading ``h`` under command ``theta_c``."""
+    if h.exact is not None:
+        e = (theta_c - h.exact) % 360
+        if e > 180:
+            e -= 360
+        if e == 0:
+            return [(0, ops.zero, False)]
+        if e == 180:
+            amount = ops.pi
+            return [(s, amount, True) for s in _tie_sigmas(tie)]
+        return [(1 if e > 0 else -1, ops.rad(abs(e)), False)]
+    e = ops.mod2pi(ops.rad(theta_c) - h.rad)
+    if e > ops.pi:
+        e -= ops.two_pi
+    if e == 0:
+        return [(0, ops.zero, False)]
+    if e == ops.pi:
+        return [(s, ops.pi, True) for s in _tie_sigmas(tie)]
+    return [(1 if e > 0 else -1, abs(e), False)]
+
+
+def _tie_sigmas(tie: Tie) -> tuple[int, ...]:
+    if tie is Tie.LEFT:
+        return (1,)
+    if tie is Tie.RIGHT:
+        return (-1,)
+    return (1, -1)
+
+
+# ---------------------------------------------------------------------------
+# public single-cell function
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CellPassage:
+    """The path through one cell from a cell-local configuration.
+
+    ``x``, ``y`` are the exit point in cell-local coordinates (the cell is
+    ``[0, d]²``); ``heading`` is the exit heading: a :class:`Fraction` in
+    degrees when the turn completed (exactly ``θc``), else radians in
+    ``[0, 2π)``.  ``exit_side`` is the side left through, or ``None`` at a
+    vertex, where ``exit_sides`` names both sides.
+    """
+
+    path_type: str
+    exit_side: Side | None
+    exit_sides: tuple[Side, ...]
+    x: Any
+    y: Any
+    heading: Any
+    tie: bool
+    events: tuple[str, ...]
+
+
+def cell_exit(
+    d,
+    r,
+    theta_c: Fraction,
+    tie: Tie | str,
+    x,
+    y,
+    heading,
+    *,
+    digits: int | None = None,
+) -> list[CellPassage]:
+    """Follow one cell's path from local ``(x, y)`` with ``heading`` to its exit.
+
+    ``heading`` is a float (radians) or a ``Fraction`` (degrees, an exact
+    heading).  Returns one :class:`CellPassage`, or two at a tie under
+    ``tie="both"`` (left first).
+    """
+    ops = _ops_for(digits)
+    tie = Tie(tie)
+    with ops.context():
+        dn, rn = ops.num(Fraction(d) if not isinstance(d, float) else d), ops.num(
+            Fraction(r) if not isinstance(r, float) else r
+        )
+        xn, yn = ops.num(x), ops.num(y)
+        h = _exact_heading(ops, Fraction(heading)) if isinstance(heading, Fraction) else _Heading(
+            None, ops.mod2pi(ops.num(heading))
+        )
+        out = []
+        for sigma, amount, is_tie in _choices(ops, Fraction(theta_c), tie, h):
+            st = _cell_step(ops, dn, rn, Fraction(theta_c), xn, yn, h, sigma, amount)
+            eh = st.exit_heading
+            out.append(
+                CellPassage(
+                    st.path_type,
+                    st.exit_sides[0] if len(st.exit_sides) == 1 else None,
+                    st.exit_sides,
+                    st.exit_x,
+                    st.exit_y,
+                    eh.exact if eh.exact is not None else eh.rad,
+                    is_tie,
+                    st.events,
+                )
+            )
+        return out
+
+
+# ---------------------------------------------------------------------------
+# whole trajectories
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One cell's part of a trajectory, in global coordinates.
+
+    ``kind`` is the path type S, L, R, LS or RS; ``cell`` the cell ``(i, j)``;
+    ``start`` and ``end`` are ``(x, y, θ)`` with θ in radians (numbers of the
+    run's precision); ``start_exact`` / ``end_exact`` the exact heading in
+    degrees where it is known exactly (else ``None``).  For turning pieces
+    ``center`` is the turn circle's centre, ``sigma`` +1 (left) or −1 (right),
+    ``turn`` the turned angle in radians; ``switch`` is where a CS path stops
+    turning.
+    """
+
+    kind: str
+    cell: tuple[int, int]
+    start: tuple[Any, Any, Any]
+    end: tuple[Any, Any, Any]
+    start_exact: Fraction | None
+    end_exact: Fraction | None
+    sigma: int
+    center: tuple[Any, Any] | None
+    turn: Any
+    switch: tuple[Any, Any] | None
+    radius: Any
+    events: tuple[str, ...] = ()
+
+    def sample(self, n: int = 16) -> list[tuple[float, float]]:
+        """Points along the piece as floats (for plots): the arc, then the segment."""
+        pts: list[tuple[float, float]] = []
+        if self.center is not None and self.sigma != 0:
+            cx, cy = float(self.center[0]), float(self.center[1])
+            th0 = float(self.start[2])
+            r = float(self.radius)
+            turn = float(self.turn)
+            for k in range(n + 1):
+                phi = th0 + self.sigma * turn * k / n
+                pts.append((cx + self.sigma * r * math.sin(phi), cy - self.sigma * r * math.cos(phi)))
+        else:
+            pts.append((float(self.start[0]), float(self.start[1])))
+        pts.append((float(self.end[0]), float(self.end[1])))
+        return pts
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Outcome of :func:`simulate`.
+
+    ``outcome`` is the worst outcome over all continuations that the tie rule
+    allows (obstacle, then budget, then loop, exit, goal).  ``pieces`` is the
+    trajectory that shows it: the path to the obstacle when one is reached,
+    else the first continuation explored.  ``outcomes`` lists every outcome
+    seen over the continuations; ``steps`` counts cell passages;
+    ``events`` the measure-zero events met (see the module docstring) and
+    ``"tie"`` for each tie; ``reason`` says in words how it ended.
+    """
+
+    outcome: Outcome
+    pieces: tuple[Piece, ...]
+    outcomes: frozenset[Outcome]
+    reason: str
+    steps: int
+    events: tuple[str, ...]
+    precision: str
+
+    @property
+    def unsafe(self) -> bool:
+        return self.outcome is Outcome.OBSTACLE
+
+
+def _worse(a: Outcome | None, b: Outcome) -> Outcome:
+    if a is None or _PRECEDENCE[b] < _PRECEDENCE[a]:
+        return b
+    return a
+
+
+class _Frame:
+    __slots__ = ("key", "succs", "idx", "result")
+
+    def __init__(self, key, succs):
+        self.key = key
+        self.succs = succs
+        self.idx = 0
+        self.result: Outcome | None = None
+
+
+class _Runner:
+    def __init__(self, scenario: Scenario, ops, max_steps: int):
+        self.sc = scenario
+        self.ops = ops
+        self.d = ops.num(scenario.d)
+        self.r = ops.num(scenario.r)
+        self.max_steps = max_steps
+        self.events: list[str] = []
+
+    # -- cells ------------------------------------------------------------
+    def bad(self, i: int, j: int) -> str | None:
+        """Why touching cell (i, j) reaches the obstacle, or None."""
+        if not self.sc.in_map(i, j):
+            return "map edge" if self.sc.outside is Outside.OBSTACLE else None
+        if self.sc.kind(i, j) is CellKind.OBSTACLE:
+            return f"obstacle cell ({i}, {j})"
+        return None
+
+    def enter(self, i, j, lx, ly, h, how: str):
+        """Successor for moving into cell (i, j) at local (lx, ly)."""
+        if not self.sc.in_map(i, j):
+            if self.sc.outside is Outside.OBSTACLE:
+                return ("end", Outcome.OBSTACLE, f"reached the map edge {how}")
+            return ("end", Outcome.EXIT, f"left the map {how}")
+        kind = self.sc.kind(i, j)
+        if kind is CellKind.OBSTACLE:
+            return ("end", Outcome.OBSTACLE, f"entered obstacle cell ({i}, {j}) {how}")
+        if kind is CellKind.GOAL:
+            return ("end", Outcome.GOAL, f"entered goal cell ({i}, {j}) {how}")
+        return ("state", (i, j, lx, ly, h))
+
+    def global_xy(self, i, j, lx, ly):
+        return (i * self.d + lx, j * self.d + ly)
+
+    # -- expansion --------------------------------------------------------
+    def expand(self, state):
+        ops, d = self.ops, self.d
+        i, j, lx, ly, h = state
+        theta_c = self.sc.heading(i, j)
+        succs = []
+        choices = _choices(ops, theta_c, self.sc.tie, h)
+        if len(choices) > 1 or (choices and choices[0][2]):
+            self.events.append("tie")
+        for sigma, amount, _is_tie in choices:
+            st = _cell_step(ops, d, self.r, theta_c, lx, ly, h, sigma, amount)
+            self.events.extend(st.events)
+            piece = self.piece(i, j, lx, ly, h, st)
+            succs.extend((piece, nxt) for nxt in self.exits(i, j, st))
+        return succs
+
+    def piece(self, i, j, lx, ly, h, st: _Step) -> Piece:
+        x0, y0 = self.global_xy(i, j, lx, ly)
+        x1, y1 = self.global_xy(i, j, st.exit_x, st.exit_y)
+        center = None if st.center is None else self.global_xy(i, j, *st.center)
+        switch = None if st.switch is None else self.global_xy(i, j, *st.switch)
+        eh = st.exit_heading
+        return Piece(
+            st.path_type, (i, j), (x0, y0, h.rad), (x1, y1, eh.rad), h.exact, eh.exact,
+            st.sigma, center, st.turn, switch, self.r, st.events,
+        )
+
+    def exits(self, i, j, st: _Step):
+        d, ops = self.d, self.ops
+        for side in st.touches:
+            ni, nj = i + side.outward[0], j + side.outward[1]
+            why = self.bad(ni, nj)
+            if why:
+                return [("end", Outcome.OBSTACLE, f"touched the {why} along side {side.value} of cell ({i}, {j})")]
+        ex, ey, h = st.exit_x, st.exit_y, st.exit_heading
+        if len(st.exit_sides) == 1:
+            side = st.exit_sides[0]
+            di, dj = side.outward
+            return [self.enter(i + di, j + dj, ex - di * d, ey - dj * d, h, f"across side {side.value} of cell ({i}, {j})")]
+        # a vertex: every cell around it is touched
+        gx = i + (1 if ex == d else 0)
+        gy = j + (1 if ey == d else 0)
+        around = [(gx - 1, gy - 1), (gx, gy - 1), (gx - 1, gy), (gx, gy)]
+        for (ci, cj) in around:
+            why = self.bad(ci, cj)
+            if why:
+                return [("end", Outcome.OBSTACLE, f"touched the {why} at vertex {gx, gy}")]
+        vx, vy = st.exit_dir
+        sg = st.exit_sigma
+        cols = _axis_options(vx, -sg * vy, gx)
+        rows = _axis_options(vy, sg * vx, gy)
+        if len(cols) * len(rows) > 1:
+            self.events.append("along_line")
+        out = []
+        for ci in cols:
+            for cj in rows:
+                if (ci, cj) == (i, j):
+                    continue
+                out.append(self.enter(ci, cj, gx * d - ci * d, gy * d - cj * d, h, f"through vertex {gx, gy}"))
+        return out
+
+    # -- start --------------------------------------------------------------
+    def start(self, x, y, h: _Heading):
+        ops, d, sc = self.ops, self.d, self.sc
+        W, H = sc.nx * d, sc.ny * d
+        if not (ops.zero <= x <= W and ops.zero <= y <= H):
+            raise InputError(f"start position ({x}, {y}) is outside the map [0, {W}] x [0, {H}]")
+        s, c = _sincos(ops, h)
+        cols, col_line = _start_axis(ops, x, d, c, sc.nx)
+        rows, row_line = _start_axis(ops, y, d, s, sc.ny)
+        # the closed cells that contain the start point are all touched
+        touch_cols = [col_line - 1, col_line] if col_line is not None else cols
+        touch_rows = [row_line - 1, row_line] if row_line is not None else rows
+        for ci in touch_cols:
+            for cj in touch_rows:
+                why = self.bad(ci, cj)
+                if why:
+                    return [(None, ("end", Outcome.OBSTACLE, f"the start point touches the {why}"))]
+        out = []
+        for ci in cols:
+            for cj in rows:
+                lx = x - ci * d if col_line is None else (col_line - ci) * d
+                ly = y - cj * d if row_line is None else (row_line - cj) * d
+                out.append((None, self.enter(ci, cj, lx, ly, h, "at the start")))
+        return out
+
+    # -- search -------------------------------------------------------------
+    def run(self, x, y, h: _Heading) -> SimResult:
+        root = _Frame(("root",), self.start(x, y, h))
+        stack = [root]
+        on_stack = {root.key}
+        memo: dict = {}
+        path: list[Piece] = []
+        steps = 0
+        first_leaf: tuple[tuple[Piece, ...], str] | None = None
+        seen: set[Outcome] = set()
+
+        def finish(outcome: Outcome, pieces, reason) -> SimResult:
+            seen.add(outcome)
+            pieces = tuple(p for p in pieces if p is not None)
+            return SimResult(outcome, pieces, frozenset(seen), reason, steps, tuple(self.events), self.ops.name)
+
+        while stack:
+            f = stack[-1]
+            if f.idx == len(f.succs):
+                stack.pop()
+                on_stack.discard(f.key)
+                res = f.result if f.result is not None else Outcome.LOOP
+                memo[f.key] = res
+                if stack:
+                    path.pop()
+                    stack[-1].result = _worse(stack[-1].result, res)
+                continue
+            piece, nxt = f.succs[f.idx]
+            f.idx += 1
+            here = path + [piece] if piece is not None else list(path)
+            if nxt[0] == "end":
+                _, outcome, reason = nxt
+                seen.add(outcome)
+                if outcome is Outcome.OBSTACLE:
+                    return finish(outcome, here, reason)
+                if first_leaf is None:
+                    first_leaf = (tuple(here), reason)
+                f.result = _worse(f.result, outcome)
+                continue
+            state = nxt[1]
+            i, j, lx, ly, hh = state
+            key = (i, j, lx, ly, hh.key())
+            if key in on_stack:
+                seen.add(Outcome.LOOP)
+                if first_leaf is None:
+                    first_leaf = (tuple(here), f"revisited cell ({i}, {j}) in the same state: a loop")
+                f.result = _worse(f.result, Outcome.LOOP)
+                continue
+            if key in memo:
+                f.result = _worse(f.result, memo[key])
+                continue
+            steps += 1
+            if steps > self.max_steps:
+                return finish(Outcome.BUDGET, here, f"step budget of {self.max_steps} cell passages exhausted")
+            child = _Frame(key, self.expand(state))
+            stack.append(child)
+            on_stack.add(key)
+            path.append(piece)  # None for the root's start choices
+        outcome = root.result if root.result is not None else Outcome.LOOP
+        pieces, reason = first_leaf if first_leaf is not None else ((), "")
+        pieces = tuple(p for p in pieces if p is not None)
+        if outcome is not Outcome.OBSTACLE and outcome is not Outcome.BUDGET and len(seen) > 1:
+            reason = f"{reason} (continuations ended: {', '.join(sorted(o.value for o in seen))})"
+        return SimResult(outcome, pieces, frozenset(seen), reason, steps, tuple(self.events), self.ops.name)
+
+
+def _axis_options(v, a, g: int) -> list[int]:
+    """Which side of grid line ``g`` the motion goes to: by velocity, then acceleration."""
+    if v > 0:
+        return [g]
+    if v < 0:
+        return [g - 1]
+    if a > 0:
+        return [g]
+    if a < 0:
+        return [g - 1]
+    return [g - 1, g]
+
+
+def _start_axis(ops, x, d, v, n: int):
+    """Candidate columns (or rows) for a start coordinate, and the grid line it lies on."""
+    k = int(math.floor(float(x / d)))
+    line = None
+    for cand in (k - 1, k, k + 1):
+        if 0 <= cand <= n and cand * d == x:
+            line = cand
+    if line is None:
+        return [min(max(k, 0), n - 1)], None
+    if v > 0:
+        return [line], line
+    if v < 0:
+        return [line - 1], line
+    return [line - 1, line], line
+
+
+def simulate(
+    scenario: Scenario,
+    x,
+    y,
+    theta=None,
+    *,
+    theta_deg=None,
+    digits: int | None = None,
+    max_steps: int = 100_000,
+) -> SimResult:
+    """Follow the trajectory from ``(x, y, θ)`` through the grid to its end.
+
+    Parameters
+    ----------
+    scenario:
+        The map, policy and model rules.
+    x, y:
+        Start position in metres (anywhere in the map; on a border the
+        vehicle is in the cell it moves into).
+    theta:
+        Start heading in radians (a float, or an mpmath number).
+    theta_deg:
+        Alternatively the start heading in degrees as an exact value
+        (``int``, ``Fraction``, ``Decimal`` or decimal string); exact
+        headings decide errors of 0 and 180 degrees exactly.
+    digits:
+        ``None`` for float64 arithmetic, else the number of significant
+        decimal digits for mpmath (>= 10).
+    max_steps:
+        Budget of cell passages over all continuations; when exhausted the
+        outcome is :attr:`Outcome.BUDGET` (undecided).
+
+    Returns
+    -------
+    SimResult
+        The outcome, the trajectory pieces that show it, and bookkeeping.
+    """
+    if (theta is None) == (theta_deg is None):
+        raise InputError("give exactly one of theta (radians) and theta_deg (degrees)")
+    if not isinstance(max_steps, int) or max_steps < 1:
+        raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
+    ops = _ops_for(digits)
+    with ops.context():
+        xn, yn = ops.num(x), ops.num(y)
+        if theta_deg is not None:
+            try:
+                q = Fraction(str(theta_deg)) if not isinstance(theta_deg, Fraction) else theta_deg
+            except (ValueError, ZeroDivisionError):
+                raise InputError(f"theta_deg must be a finite decimal number, got {theta_deg!r}") from None
+            h = _exact_heading(ops, q)
+        else:
+            tn = ops.num(theta)
+            if not _finite(tn):
+                raise InputError(f"theta must be finite, got {theta!r}")
+            h = _Heading(None, ops.mod2pi(tn))
+        if not (_finite(xn) and _finite(yn)):
+            raise InputError(f"start position must be finite, got ({x!r}, {y!r})")
+        return _Runner(scenario, ops, max_steps).run(xn, yn, h)
+
+
+def _finite(v) -> bool:
+    try:
+        return math.isfinite(float(v))
+    except (OverflowError, ValueError):
+        return False

@@ -1,0 +1,407 @@
+"""Vectorised float64 trajectory engine: many trajectories at once with numpy.
+
+It follows the same closed-form rules as :mod:`vfexact.sim` (same formulas,
+same order of operations) on arrays of trajectories, one cell passage per
+step for all active rows.  Exact headings are kept as an index into the table
+of the scenario's distinct commanded headings, and the error of an exact
+heading against a cell's command is looked up in a table computed with
+exact fractions, so errors of exactly 0 and 180 degrees are decided exactly,
+as in the reference simulator.
+
+What the vectorised engine does not follow itself — measure-zero events: a
+tangential touch of a border, an exit exactly through a vertex, flying along
+a grid line, a start exactly on a grid line — it hands back to the caller as
+``FALLBACK`` rows, and :func:`run` re-runs those starts with the reference
+simulator, so that every start gets the reference simulator's semantics.
+
+This engine is float64 throughout: a baseline and a sampling tool, not a
+certificate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Callable
+
+import numpy as np
+
+from .scenario import CellKind, Outside, Scenario, Tie
+from .sim import Outcome, deg_to_rad, simulate
+
+__all__ = ["run", "CODES"]
+
+ACTIVE, OBSTACLE, GOAL, EXIT, LOOP, BUDGET, FALLBACK = range(7)
+CODES = {OBSTACLE: Outcome.OBSTACLE, GOAL: Outcome.GOAL, EXIT: Outcome.EXIT, LOOP: Outcome.LOOP, BUDGET: Outcome.BUDGET}
+
+_K_FREE, _K_OBST, _K_GOAL, _K_OUT = 0, 1, 2, 3
+TWO_PI = 2.0 * math.pi
+PI = math.pi
+
+
+def _mod2pi(x: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        y = np.fmod(x, TWO_PI)
+    y = np.where(y < 0.0, y + TWO_PI, y)
+    return np.where(y >= TWO_PI, 0.0, y)
+
+
+@dataclass
+class _Tables:
+    kind: np.ndarray  # (nx+2, ny+2) padded kinds
+    cmd: np.ndarray  # (nx+2, ny+2) command index (-1 where not free)
+    cmd_rad: np.ndarray  # (K,)
+    cmd_sin: np.ndarray
+    cmd_cos: np.ndarray
+    cmd_int: np.ndarray  # (K,) int64: command in degrees times den, exactly
+    den: int  # common denominator of the commands (degrees)
+
+
+def _tables(sc: Scenario) -> _Tables:
+    cmds = sorted({sc.heading(i, j) for (i, j) in sc.free_cells()})
+    index = {q: k for k, q in enumerate(cmds)}
+    nx, ny = sc.nx, sc.ny
+    kind = np.full((nx + 2, ny + 2), _K_OUT, dtype=np.int8)
+    cmd = np.full((nx + 2, ny + 2), -1, dtype=np.int32)
+    for i, j in sc.cells():
+        k = sc.kind(i, j)
+        if k is CellKind.FREE:
+            kind[i + 1, j + 1] = _K_FREE
+            cmd[i + 1, j + 1] = index[sc.heading(i, j)]
+        elif k is CellKind.OBSTACLE:
+            kind[i + 1, j + 1] = _K_OBST
+        else:
+            kind[i + 1, j + 1] = _K_GOAL
+    K = len(cmds)
+    cmd_rad = np.array([deg_to_rad(q) for q in cmds])
+    exact_sc = {Fraction(0): (0.0, 1.0), Fraction(90): (1.0, 0.0), Fraction(180): (0.0, -1.0), Fraction(270): (-1.0, 0.0)}
+    cmd_sin = np.array([exact_sc[q][0] if q in exact_sc else math.sin(deg_to_rad(q)) for q in cmds])
+    cmd_cos = np.array([exact_sc[q][1] if q in exact_sc else math.cos(deg_to_rad(q)) for q in cmds])
+    # exact headings as integers over a common denominator: errors of exactly
+    # 0 and 180 degrees are then integer comparisons
+    den = 1
+    for q in cmds:
+        den = den * q.denominator // math.gcd(den, q.denominator)
+    if 720 * den >= 2**53:
+        raise ValueError("commanded headings have too many decimal places for the vectorised engine")
+    cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64)
+    return _Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den)
+
+
+class _Rows:
+    """Struct of arrays for the active trajectories."""
+
+    FIELDS = ("sid", "ci", "cj", "lx", "ly", "ex", "hk", "hr", "steps",
+              "s_ci", "s_cj", "s_lx", "s_ly", "s_ex", "s_hk", "s_hr", "power", "lam")
+
+    def __init__(self, **arrays):
+        for f in self.FIELDS:
+            setattr(self, f, arrays[f])
+
+    def take(self, idx) -> "_Rows":
+        return _Rows(**{f: getattr(self, f)[idx] for f in self.FIELDS})
+
+    @staticmethod
+    def concat(parts: list["_Rows"]) -> "_Rows":
+        return _Rows(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in _Rows.FIELDS})
+
+    def __len__(self) -> int:
+        return len(self.sid)
+
+
+def _straight_exit(d, x, y, s, c):
+    """Vectorised straight exit: (ex, ey, side, odd) with side 0=W 1=E 2=S 3=N."""
+    inf = np.inf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tE = np.where(c > 0, (d - x) / c, inf)
+        tW = np.where(c < 0, (0.0 - x) / c, inf)
+        tN = np.where(s > 0, (d - y) / s, inf)
+        tS = np.where(s < 0, (0.0 - y) / s, inf)
+    T = np.stack([tW, tE, tS, tN])
+    t = T.min(axis=0)
+    side = T.argmin(axis=0)
+    nbest = (T == t).sum(axis=0)
+    t = np.where(t < 0, 0.0, t)
+    ex = np.clip(x + t * c, 0.0, d)
+    ey = np.clip(y + t * s, 0.0, d)
+    odd = nbest > 1
+    # along a grid line
+    odd |= (c == 0) & ((x == 0.0) | (x == d))
+    odd |= (s == 0) & ((y == 0.0) | (y == d))
+    return ex, ey, side, odd
+
+
+def _arc_exit(d, r, x, y, hr, sh, ch, sigma):
+    """Vectorised first outward crossing of the turning circle: (alpha, side, odd, cx, cy)."""
+    sg = sigma.astype(np.float64)
+    cx = x - sg * r * sh
+    cy = y + sg * r * ch
+    n = len(x)
+    A = np.full((4, n), np.inf)
+    odd = np.zeros(n, dtype=bool)
+    on = [x == 0.0, x == d, y == 0.0, y == d]  # W E S N
+    # ordinary crossings
+    with np.errstate(invalid="ignore"):
+        kW = sg * (0.0 - cx) / r
+        kE = sg * (d - cx) / r
+        kS = sg * cy / r
+        kN = sg * (cy - d) / r
+        phW = PI - np.arcsin(kW)
+        phE = np.arcsin(kE)
+        phS = -np.arccos(kS)
+        phN = np.arccos(kN)
+    for idx, (k, ph) in enumerate(((kW, phW), (kE, phE), (kS, phS), (kN, phN))):
+        inside = (k < 1) & (k > -1)
+        graze = (k == 1) | (k == -1)
+        a = _mod2pi(sg * (ph - hr))
+        A[idx] = np.where(inside & ~on[idx], a, np.inf)
+        odd |= graze & ~on[idx]
+    # start point on a side line: tangent-chord angle
+    vout = (-ch, ch, -sh, sh)
+    aout = (sg * sh, -sg * sh, -sg * ch, sg * ch)
+    # cosine of the velocity's angle from each side's low inward direction (sim._chord_angle)
+    cus = (-sh, sh, ch, -ch)
+    for idx in range(4):
+        m = on[idx]
+        if not m.any():
+            continue
+        vo, ao = vout[idx], aout[idx]
+        immediate = (vo > 0) | ((vo == 0) & (ao > 0))
+        tangent_in = (vo == 0) & ~(ao > 0)
+        u = np.arccos(np.clip(cus[idx], -1.0, 1.0))
+        chord = np.where(sigma > 0, 2 * (PI - u), 2 * u)
+        a = np.where(immediate, 0.0, np.where(tangent_in, np.inf, chord))
+        A[idx] = np.where(m, a, A[idx])
+    amin = A.min(axis=0)
+    side = A.argmin(axis=0)
+    odd |= ((A == amin) & np.isfinite(A)).sum(axis=0) > 1
+    return amin, side, odd, cx, cy
+
+
+_OUT_DI = np.array([-1, 1, 0, 0])
+_OUT_DJ = np.array([0, 0, -1, 1])
+
+
+def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obstacle: bool, max_steps: int):
+    """Advance every row by one cell passage.  Returns (rows, codes)."""
+    n = len(rows)
+    cidx = tb.cmd[rows.ci + 1, rows.cj + 1]
+    # --- choose the manoeuvre
+    sigma = np.zeros(n, dtype=np.int8)
+    amount = np.zeros(n)
+    tie = np.zeros(n, dtype=bool)
+    ex_rows = rows.ex
+    if ex_rows.any():
+        full, half = 360 * tb.den, 180 * tb.den
+        e = (tb.cmd_int[cidx[ex_rows]] - tb.cmd_int[rows.hk[ex_rows]]) % full
+        e = np.where(e > half, e - full, e)
+        sigma[ex_rows] = np.where(e == half, 1, np.sign(e)).astype(np.int8)
+        # same float as sim: float(Fraction(|e|, den)) * pi / 180
+        amount[ex_rows] = np.where(e == half, PI, (np.abs(e) / tb.den) * PI / 180.0)
+        tie[ex_rows] = e == half
+    fl = ~ex_rows
+    if fl.any():
+        e = _mod2pi(tb.cmd_rad[cidx[fl]] - rows.hr[fl])
+        e = np.where(e > PI, e - TWO_PI, e)
+        t_ = e == PI
+        sg = np.where(e > 0, 1, np.where(e < 0, -1, 0)).astype(np.int8)
+        sigma[fl] = np.where(t_, 1, sg)
+        amount[fl] = np.abs(e)
+        tie[fl] = t_
+    # ties: left / right / both (spawn the right-turn copy)
+    if tie.any():
+        if sc_tie is Tie.RIGHT:
+            sigma[tie] = -1
+        elif sc_tie is Tie.BOTH:
+            tidx = np.nonzero(tie)[0]
+            rows = _Rows.concat([rows, rows.take(tidx)])
+            cidx = np.concatenate([cidx, cidx[tidx]])
+            sigma = np.concatenate([sigma, np.full(len(tidx), -1, dtype=np.int8)])
+            amount = np.concatenate([amount, amount[tidx]])
+            n = len(rows)
+    # --- headings' sin/cos
+    sh = np.empty(n)
+    ch = np.empty(n)
+    ex_rows = rows.ex
+    sh[ex_rows] = tb.cmd_sin[rows.hk[ex_rows]]
+    ch[ex_rows] = tb.cmd_cos[rows.hk[ex_rows]]
+    fl = ~ex_rows
+    sh[fl] = np.sin(rows.hr[fl])
+    ch[fl] = np.cos(rows.hr[fl])
+
+    new_x = np.empty(n)
+    new_y = np.empty(n)
+    new_side = np.empty(n, dtype=np.int64)
+    new_ex = rows.ex.copy()
+    new_hk = rows.hk.copy()
+    new_hr = rows.hr.copy()
+    odd = np.zeros(n, dtype=bool)
+
+    st = sigma == 0
+    if st.any():
+        x_, y_, s_, o_ = _straight_exit(d, rows.lx[st], rows.ly[st], sh[st], ch[st])
+        new_x[st], new_y[st], new_side[st], odd[st] = x_, y_, s_, o_
+    tu = ~st
+    if tu.any():
+        sg = sigma[tu]
+        alpha, aside, aodd, cx, cy = _arc_exit(d, r, rows.lx[tu], rows.ly[tu], rows.hr[tu], sh[tu], ch[tu], sg)
+        am = amount[tu]
+        cpath = alpha < am
+        sgf = sg.astype(np.float64)
+        # C paths
+        phi = rows.hr[tu] + sgf * alpha
+        with np.errstate(invalid="ignore"):
+            cex = np.clip(cx + sgf * r * np.sin(phi), 0.0, d)
+            cey = np.clip(cy - sgf * r * np.cos(phi), 0.0, d)
+        cex = np.where(aside == 0, 0.0, np.where(aside == 1, d, cex))
+        cey = np.where(aside == 2, 0.0, np.where(aside == 3, d, cey))
+        # CS paths: exact command heading from the completion point
+        kc = tb.cmd[rows.ci[tu] + 1, rows.cj[tu] + 1]
+        sc_, cc_ = tb.cmd_sin[kc], tb.cmd_cos[kc]
+        wx = np.clip(cx + sgf * r * sc_, 0.0, d)
+        wy = np.clip(cy - sgf * r * cc_, 0.0, d)
+        sx, sy, sside, sodd = _straight_exit(d, wx, wy, sc_, cc_)
+        tx = np.where(cpath, cex, sx)
+        ty = np.where(cpath, cey, sy)
+        tside = np.where(cpath, aside, sside)
+        todd = np.where(cpath, aodd, sodd | aodd)
+        new_x[tu], new_y[tu], new_side[tu], odd[tu] = tx, ty, tside, todd
+        ex_new = ~cpath
+        sub_ex = ex_new
+        sub_hk = np.where(ex_new, kc, new_hk[tu])
+        sub_hr = np.where(ex_new, tb.cmd_rad[kc], _mod2pi(phi))
+        new_ex[tu], new_hk[tu], new_hr[tu] = sub_ex, sub_hk, sub_hr
+    # snap onto the exit line; a corner after snapping is a vertex: not handled here
+    new_x = np.where(new_side == 0, 0.0, np.where(new_side == 1, d, new_x))
+    new_y = np.where(new_side == 2, 0.0, np.where(new_side == 3, d, new_y))
+    on_x = (new_x == 0.0) | (new_x == d)
+    on_y = (new_y == 0.0) | (new_y == d)
+    odd |= on_x & on_y
+
+    codes = np.zeros(n, dtype=np.int8)
+    codes[odd] = FALLBACK
+    # move to the neighbour
+    ni = rows.ci + _OUT_DI[new_side]
+    nj = rows.cj + _OUT_DJ[new_side]
+    lx = np.where(new_side == 0, d, np.where(new_side == 1, 0.0, new_x))
+    ly = np.where(new_side == 2, d, np.where(new_side == 3, 0.0, new_y))
+    k = tb.kind[ni + 1, nj + 1]
+    ok = codes == ACTIVE
+    codes[ok & (k == _K_OBST)] = OBSTACLE
+    codes[ok & (k == _K_GOAL)] = GOAL
+    codes[ok & (k == _K_OUT)] = OBSTACLE if outside_obstacle else EXIT
+    rows.ci, rows.cj, rows.lx, rows.ly = ni.astype(rows.ci.dtype), nj.astype(rows.cj.dtype), lx, ly
+    rows.ex, rows.hk, rows.hr = new_ex, new_hk, new_hr
+    rows.steps = rows.steps + 1
+    # loop detection (Brent): compare with the saved state, then maybe save
+    act = codes == ACTIVE
+    same = (
+        (rows.ci == rows.s_ci) & (rows.cj == rows.s_cj) & (rows.lx == rows.s_lx) & (rows.ly == rows.s_ly)
+        & (rows.ex == rows.s_ex)
+        & np.where(rows.ex, rows.hk == rows.s_hk, rows.hr == rows.s_hr)
+    )
+    codes[act & same] = LOOP
+    codes[(codes == ACTIVE) & (rows.steps >= max_steps)] = BUDGET
+    rows.lam = rows.lam + 1
+    save = rows.lam >= rows.power
+    if save.any():
+        for f in ("ci", "cj", "lx", "ly", "ex", "hk", "hr"):
+            getattr(rows, "s_" + f)[save] = getattr(rows, f)[save]
+        rows.power = np.where(save, rows.power * 2, rows.power)
+        rows.lam = np.where(save, 0, rows.lam)
+    return rows, codes
+
+
+def run(
+    scenario: Scenario,
+    cells_i: np.ndarray,
+    cells_j: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    *,
+    max_steps: int = 10_000,
+    max_branches: int = 64,
+    tables: _Tables | None = None,
+) -> np.ndarray:
+    """Outcome code for each start ``(x, y, θ)`` (global metres, radians) in cell ``(i, j)``.
+
+    Returns an int8 array of codes ``OBSTACLE``, ``GOAL``, ``EXIT``, ``LOOP``
+    or ``BUDGET`` (see :data:`CODES`); under ``tie="both"`` a start is
+    ``OBSTACLE`` if any continuation is.  A start whose continuations would
+    exceed ``max_branches`` is ``BUDGET``.  Starts that meet a measure-zero
+    event are re-run with the reference simulator :func:`vfexact.sim.simulate`.
+    """
+    tb = tables if tables is not None else _tables(scenario)
+    d = float(scenario.d)
+    r = float(scenario.r)
+    n0 = len(x)
+    lx = x - cells_i * d
+    ly = y - cells_j * d
+    hr = _mod2pi(np.asarray(theta, dtype=np.float64))
+    result = np.zeros(n0, dtype=np.int8)
+    branches = np.ones(n0, dtype=np.int64)
+    fallback = np.zeros(n0, dtype=bool)
+    # starts on a grid line (or outside their cell) are left to the reference simulator
+    bad_start = (lx <= 0.0) | (lx >= d) | (ly <= 0.0) | (ly >= d)
+    fallback |= bad_start
+    live = np.nonzero(~bad_start)[0]
+    z = np.zeros(len(live))
+    zi = np.zeros(len(live), dtype=np.int64)
+    rows = _Rows(
+        sid=live, ci=cells_i[live].astype(np.int64), cj=cells_j[live].astype(np.int64),
+        lx=lx[live], ly=ly[live], ex=np.zeros(len(live), dtype=bool), hk=zi.copy(), hr=hr[live],
+        steps=zi.copy(), s_ci=np.full(len(live), -10, dtype=np.int64), s_cj=zi.copy(), s_lx=z.copy(),
+        s_ly=z.copy(), s_ex=np.zeros(len(live), dtype=bool), s_hk=zi.copy(), s_hr=z.copy(),
+        power=np.ones(len(live), dtype=np.int64), lam=zi.copy(),
+    )
+    outside_obstacle = scenario.outside is Outside.OBSTACLE
+    # worst-outcome precedence for merging continuations
+    rank = _RANK
+    while len(rows):
+        n_before = len(rows)
+        rows, codes = _step(rows, tb, scenario.tie, d, r, outside_obstacle, max_steps)
+        if len(rows) > n_before:  # tie copies
+            np.add.at(branches, rows.sid[n_before:], 1)
+        done = codes != ACTIVE
+        if done.any():
+            sid = rows.sid[done]
+            c = codes[done]
+            fb = c == FALLBACK
+            fallback[sid[fb]] = True
+            ok = ~fb
+            _merge(result, sid[ok], c[ok], rank)
+        keep = ~done
+        over = branches[rows.sid] > max_branches
+        if over.any():
+            _merge(result, rows.sid[over & keep], np.full((over & keep).sum(), BUDGET, dtype=np.int8), rank)
+            keep &= ~over
+        # rows of starts already known unsafe need no more work
+        keep &= result[rows.sid] != OBSTACLE
+        # starts handed to the reference simulator need no more work here either
+        keep &= ~fallback[rows.sid]
+        rows = rows.take(np.nonzero(keep)[0])
+    # reference simulator for measure-zero events (unless already unsafe)
+    todo = np.nonzero(fallback & (result != OBSTACLE))[0]
+    for s in todo:
+        res = simulate(scenario, float(x[s]), float(y[s]), float(theta[s]), max_steps=max_steps)
+        result[s] = {v: k for k, v in CODES.items()}[res.outcome]
+    return result
+
+
+_RANK = np.array([99, 0, 4, 3, 2, 1, 99])  # by code: lower is worse (obstacle, budget, loop, exit, goal)
+
+
+def _merge(result: np.ndarray, sid: np.ndarray, codes: np.ndarray, rank: np.ndarray) -> None:
+    """result[sid] = worst(result[sid], codes), correct with repeated sids."""
+    if len(sid) == 0:
+        return
+    order = np.lexsort((rank[codes], sid))
+    sid_s, c_s = sid[order], codes[order]
+    first = np.ones(len(sid_s), dtype=bool)
+    first[1:] = sid_s[1:] != sid_s[:-1]
+    us, uc = sid_s[first], c_s[first]
+    cur = result[us]
+    upd = rank[uc] < rank[cur]
+    result[us[upd]] = uc[upd]

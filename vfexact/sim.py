@@ -109,6 +109,10 @@ class _FloatOps:
         self.cos = math.cos
         self.asin = math.asin
         self.acos = math.acos
+        self.sqrt_half = math.sqrt(0.5)
+        #: below this relative difference two computed angles are "too close to call"
+        self.eps = 1e-9
+        self.refine_digits = 40
 
     def num(self, v: Any) -> float:
         return float(v)
@@ -136,6 +140,8 @@ class _MpOps:
         self._mpmath = mpmath
         self.digits = digits
         self.name = f"mpmath-{digits}"
+        self.eps = self._mpmath.mpf(10) ** (-(digits * 2 // 3))
+        self.refine_digits = 2 * digits
 
     @contextmanager
     def context(self) -> Iterator[None]:
@@ -148,6 +154,7 @@ class _MpOps:
             self.cos = mp.cos
             self.asin = mp.asin
             self.acos = mp.acos
+            self.sqrt_half = mp.sqrt(mp.mpf(1) / 2)
             yield
 
     def num(self, v: Any):
@@ -196,18 +203,36 @@ def _exact_heading(ops, q: Fraction) -> _Heading:
 
 
 def _sincos(ops, h: _Heading):
-    """(sin, cos) of a heading; exact at multiples of 90 degrees for exact headings."""
+    """(sin, cos) of a heading.
+
+    Exact headings are reduced to the first octant by exact symmetries, so
+    that the computed values obey the same symmetries as the true ones:
+    exact at multiples of 90 degrees, and sin = cos at 45 degrees (so exact
+    diagonal paths meet grid vertices exactly).
+    """
     if h.exact is not None:
-        m = h.exact
-        if m == 0:
-            return (ops.zero, ops.zero + 1)
-        if m == 90:
-            return (ops.zero + 1, ops.zero)
-        if m == 180:
-            return (ops.zero, ops.zero - 1)
-        if m == 270:
-            return (ops.zero - 1, ops.zero)
+        return exact_sincos(ops, h.exact)
     return (ops.sin(h.rad), ops.cos(h.rad))
+
+
+def exact_sincos(ops, q: Fraction):
+    """(sin, cos) of ``q`` degrees, computed in the first octant and mapped by exact symmetries."""
+    q = q % 360
+    quadrant, a = divmod(q, 90)
+    if a == 0:
+        s0, c0 = ops.zero, ops.zero + 1
+    elif a == 45:
+        s0 = c0 = ops.sqrt_half
+    elif a < 45:
+        t = ops.rad(a)
+        s0, c0 = ops.sin(t), ops.cos(t)
+    else:
+        t = ops.rad(90 - a)
+        c0, s0 = ops.sin(t), ops.cos(t)
+    # rotate by quadrant * 90 degrees: (s, c) -> (c, -s)
+    for _ in range(int(quadrant)):
+        s0, c0 = c0, -s0
+    return (s0, c0)
 
 
 # ---------------------------------------------------------------------------
@@ -383,8 +408,13 @@ def _chord_angle(ops, side: Side, sh, ch, sigma: int):
     return 2 * (ops.pi - u) if sigma > 0 else 2 * u
 
 
-def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount) -> _Step:
-    """Path in one cell for a given turn direction (sigma) and turn amount (radians)."""
+def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount, exact=None) -> _Step:
+    """Path in one cell for a given turn direction (sigma) and turn amount (radians).
+
+    ``exact`` is ``(d, r)`` as exact Fractions, used to re-decide in higher
+    precision whether a turn ends before or on the border when the working
+    precision cannot tell.
+    """
     if sigma == 0:
         t, ex, ey, sides, touches, events, vel = _straight(ops, d, x, y, h)
         return _Step("S", 0, ex, ey, h, sides, vel, 0, None, ops.zero, None, touches, events)
@@ -392,7 +422,12 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     cx, cy = center
     events: list[str] = []
     touches: list[Side] = []
-    if alpha is not None and alpha < amount:
+    c_path = alpha is not None and alpha < amount
+    if alpha is not None and abs(alpha - amount) <= ops.eps * (1 + amount) and exact is not None:
+        # the turn ends (nearly) on the border: decide in higher precision
+        c_path = _refine_c_path(ops, exact, theta_c, x, y, h, sigma)
+        events.append("turn_ends_on_border")
+    if c_path:
         # C path: leaves before completing the turn
         phi = h.rad + sigma * alpha
         ex = cx + sigma * r * ops.sin(phi)
@@ -430,6 +465,24 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     )
 
 
+def _refine_c_path(ops, exact, theta_c: Fraction, x, y, h: _Heading, sigma: int) -> bool:
+    """Does the arc leave the cell strictly before its turn completes?  (higher precision)
+
+    Equality (the turn completes exactly on the border) counts as completed:
+    the heading is then exactly the command.
+    """
+    dq, rq = exact
+    hi = _MpOps(ops.refine_digits)
+    with hi.context():
+        hh = _Heading(h.exact, hi.rad(h.exact)) if h.exact is not None else _Heading(None, hi.num(h.rad))
+        choices = [c for c in _choices(hi, theta_c, Tie.BOTH, hh) if c[0] == sigma]
+        if not choices:  # the turn direction itself was decided differently: keep the working result
+            return True
+        amount = choices[0][1]
+        alpha, _, _, _ = _arc_exit(hi, hi.num(dq), hi.num(rq), hi.num(x), hi.num(y), hh, sigma)
+        return alpha is not None and alpha < amount - hi.eps
+
+
 def _snap(ops, d, ex, ey, sides):
     zero = ops.zero
     ex = min(max(ex, zero), d)
@@ -458,14 +511,39 @@ def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, A
             amount = ops.pi
             return [(s, amount, True) for s in _tie_sigmas(tie)]
         return [(1 if e > 0 else -1, ops.rad(abs(e)), False)]
+    if h.rad == 0:
+        # the only number that can meet a command exactly (0 or 180 degrees)
+        return _choices(ops, theta_c, tie, _Heading(Fraction(0), h.rad))
     e = ops.mod2pi(ops.rad(theta_c) - h.rad)
     if e > ops.pi:
         e -= ops.two_pi
+    if abs(e) < ops.eps or abs(ops.pi - abs(e)) < ops.eps:
+        # Too close to call in this precision.  A nonzero number h is never an
+        # exact rational multiple of pi, so the true error is neither 0 nor 180
+        # degrees: decide its sign in higher precision.
+        sigma, mag = _refine_error(ops, theta_c, h.rad)
+        if sigma == 0:  # still unresolved: take it as a tie (both turns under "both")
+            return [(s_, ops.pi, True) for s_ in _tie_sigmas(tie)]
+        return [(sigma, mag, False)]
     if e == 0:
         return [(0, ops.zero, False)]
     if e == ops.pi:
-        return [(s, ops.pi, True) for s in _tie_sigmas(tie)]
+        return [(s_, ops.pi, True) for s_ in _tie_sigmas(tie)]
     return [(1 if e > 0 else -1, abs(e), False)]
+
+
+def _refine_error(ops, theta_c: Fraction, h_rad):
+    """Sign and size of wrap(θc − h) for a numeric heading, in higher precision."""
+    hi = _MpOps(ops.refine_digits)
+    with hi.context():
+        e = hi.mod2pi(hi.rad(theta_c) - hi.num(h_rad))
+        if e > hi.pi:
+            e -= hi.two_pi
+        if abs(e) < hi.eps or abs(hi.pi - abs(e)) < hi.eps:
+            return 0, None
+        sigma = 1 if e > 0 else -1
+        mag = abs(e)
+    return sigma, ops.num(mag) if not isinstance(ops, _FloatOps) else float(mag)
 
 
 def _tie_sigmas(tie: Tie) -> tuple[int, ...]:
@@ -531,7 +609,7 @@ def cell_exit(
         )
         out = []
         for sigma, amount, is_tie in _choices(ops, Fraction(theta_c), tie, h):
-            st = _cell_step(ops, dn, rn, Fraction(theta_c), xn, yn, h, sigma, amount)
+            st = _cell_step(ops, dn, rn, Fraction(theta_c), xn, yn, h, sigma, amount, (Fraction(d), Fraction(r)))
             eh = st.exit_heading
             out.append(
                 CellPassage(
@@ -682,7 +760,7 @@ class _Runner:
         if len(choices) > 1 or (choices and choices[0][2]):
             self.events.append("tie")
         for sigma, amount, _is_tie in choices:
-            st = _cell_step(ops, d, self.r, theta_c, lx, ly, h, sigma, amount)
+            st = _cell_step(ops, d, self.r, theta_c, lx, ly, h, sigma, amount, (self.sc.d, self.sc.r))
             self.events.extend(st.events)
             piece = self.piece(i, j, lx, ly, h, st)
             succs.extend((piece, nxt) for nxt in self.exits(i, j, st))

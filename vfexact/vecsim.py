@@ -28,7 +28,7 @@ from typing import Callable
 import numpy as np
 
 from .scenario import CellKind, Outside, Scenario, Tie
-from .sim import Outcome, deg_to_rad, simulate
+from .sim import Outcome, _FloatOps, deg_to_rad, exact_sincos, simulate
 
 __all__ = ["run", "CODES"]
 
@@ -38,6 +38,7 @@ CODES = {OBSTACLE: Outcome.OBSTACLE, GOAL: Outcome.GOAL, EXIT: Outcome.EXIT, LOO
 _K_FREE, _K_OBST, _K_GOAL, _K_OUT = 0, 1, 2, 3
 TWO_PI = 2.0 * math.pi
 PI = math.pi
+_EPS = _FloatOps().eps  # the reference simulator's "too close to call" threshold
 
 
 def _mod2pi(x: np.ndarray) -> np.ndarray:
@@ -75,9 +76,10 @@ def _tables(sc: Scenario) -> _Tables:
             kind[i + 1, j + 1] = _K_GOAL
     K = len(cmds)
     cmd_rad = np.array([deg_to_rad(q) for q in cmds])
-    exact_sc = {Fraction(0): (0.0, 1.0), Fraction(90): (1.0, 0.0), Fraction(180): (0.0, -1.0), Fraction(270): (-1.0, 0.0)}
-    cmd_sin = np.array([exact_sc[q][0] if q in exact_sc else math.sin(deg_to_rad(q)) for q in cmds])
-    cmd_cos = np.array([exact_sc[q][1] if q in exact_sc else math.cos(deg_to_rad(q)) for q in cmds])
+    fops = _FloatOps()
+    trig = [exact_sincos(fops, q) for q in cmds]
+    cmd_sin = np.array([t[0] for t in trig])
+    cmd_cos = np.array([t[1] for t in trig])
     # exact headings as integers over a common denominator: errors of exactly
     # 0 and 180 degrees are then integer comparisons
     den = 1
@@ -209,6 +211,13 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         sigma[fl] = np.where(t_, 1, sg)
         amount[fl] = np.abs(e)
         tie[fl] = t_
+        # too close to call in float64 (or a heading of exactly 0, the one number
+        # that can meet a command exactly): the reference simulator decides
+        near = (np.abs(e) < _EPS) | (np.abs(PI - np.abs(e)) < _EPS) | (rows.hr[fl] == 0.0)
+        pre_odd = np.zeros(n, dtype=bool)
+        pre_odd[np.nonzero(fl)[0][near]] = True
+    else:
+        pre_odd = np.zeros(n, dtype=bool)
     # ties: left / right / both (spawn the right-turn copy)
     if tie.any():
         if sc_tie is Tie.RIGHT:
@@ -219,6 +228,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
             cidx = np.concatenate([cidx, cidx[tidx]])
             sigma = np.concatenate([sigma, np.full(len(tidx), -1, dtype=np.int8)])
             amount = np.concatenate([amount, amount[tidx]])
+            pre_odd = np.concatenate([pre_odd, pre_odd[tidx]])
             n = len(rows)
     # --- headings' sin/cos
     sh = np.empty(n)
@@ -236,12 +246,13 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
     new_ex = rows.ex.copy()
     new_hk = rows.hk.copy()
     new_hr = rows.hr.copy()
-    odd = np.zeros(n, dtype=bool)
+    odd = pre_odd.copy()
 
     st = sigma == 0
     if st.any():
         x_, y_, s_, o_ = _straight_exit(d, rows.lx[st], rows.ly[st], sh[st], ch[st])
-        new_x[st], new_y[st], new_side[st], odd[st] = x_, y_, s_, o_
+        new_x[st], new_y[st], new_side[st] = x_, y_, s_
+        odd[st] |= o_
     tu = ~st
     if tu.any():
         sg = sigma[tu]
@@ -266,7 +277,10 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         ty = np.where(cpath, cey, sy)
         tside = np.where(cpath, aside, sside)
         todd = np.where(cpath, aodd, sodd | aodd)
-        new_x[tu], new_y[tu], new_side[tu], odd[tu] = tx, ty, tside, todd
+        # a turn that ends (nearly) on the border: the reference simulator decides
+        todd |= np.abs(alpha - am) <= _EPS * (1 + am)
+        new_x[tu], new_y[tu], new_side[tu] = tx, ty, tside
+        odd[tu] |= todd
         ex_new = ~cpath
         sub_ex = ex_new
         sub_hk = np.where(ex_new, kc, new_hk[tu])

@@ -1,0 +1,612 @@
+"""Closed-form forward maps of one free cell, their pieces, and preimage primitives.
+
+Within a free cell the command ``theta_c`` is constant, so the path from an
+entry configuration ``(side, s, theta)`` is one of S, L, R, LS, RS
+(``shared/spec/MODEL.md``) and its exit is given in closed form by the
+generated kernels (``vfexact/_generated/kernels.py``, derived in
+``derivations/``).
+
+Conventions
+-----------
+* The cell is ``[0, d] x [0, d]`` in cell-local coordinates.  Entry
+  configurations use :mod:`vfexact.geometry`: ``s`` in ``[0, d]`` from the
+  west/south end, heading in ``HEADING_RANGE_DEG[side]`` (radians when given
+  as a backend value, degrees when given exactly as a ``Fraction``).
+* An exit is reported as ``exit_side`` -- the side of *this* cell that the
+  path leaves through -- and ``(s, heading)`` in the conventions of the
+  **directed border into the next cell**, i.e. of side
+  ``exit_side.opposite`` of the neighbour: ``s`` is the same border
+  coordinate (measured from the same west/south end), the heading lies in
+  ``HEADING_RANGE_DEG[exit_side.opposite]``.  A path may leave through its
+  entry side.
+* Headings of exits after a completed turn (LS, RS, and S paths) are exactly
+  ``theta_c``; they are returned as exact ``Fraction`` degrees (normalised to
+  the next cell's range) so that the next cell can decide errors of 0 and
+  180 degrees exactly.  Headings of turn-only exits (L, R) are backend values
+  in radians.
+
+Decisions
+---------
+Every comparison that selects a piece goes through the backend: on rigorous
+backends (:class:`~vfexact.arith.IntervalOps`, ``BallOps``) it is
+three-valued, and a configuration whose piece is not decided by the
+enclosures is returned as :class:`Undecided` (this only happens within a
+band around a piece boundary -- tangency, passage through a vertex, a turn
+completing exactly on a border -- whose width shrinks with precision).
+Equalities of exact headings (``theta = theta_c``: straight flight; error of
+exactly 180 degrees: a tie) are decided exactly when ``theta`` is a
+``Fraction``; a tie follows the cell's :class:`~vfexact.scenario.Tie`
+policy, and with ``Tie.BOTH`` both continuations are returned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any, Callable
+
+import numpy as np
+
+from ._generated import kernels as _k
+from .arith import FLOAT, INTERVAL, Tri
+from .arith._base import Ops
+from .errors import InputError
+from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
+from .scenario import Tie
+
+__all__ = ["CellMap", "Branch", "Undecided", "PieceKey", "Piece", "Curve", "ROTATION"]
+
+#: quarter turns k of the symmetry taking the canonical entry side S to each side
+ROTATION = {Side.S: 0, Side.E: 1, Side.N: 2, Side.W: -1}
+_SIDE = {"W": Side.W, "S": Side.S, "E": Side.E, "N": Side.N}
+_CANONICAL_EVENTS = ("E", "N", "S", "W")
+
+
+def _case(side: Side, turn: str) -> str:
+    return f"{side.value}{turn}"
+
+
+def _to_canonical_deg(side: Side, turn: str, theta: Fraction) -> Fraction:
+    k = ROTATION[side]
+    return theta - 90 * k if turn == "L" else 180 + 90 * k - theta
+
+
+def _from_canonical_deg(side: Side, turn: str, psi: Fraction) -> Fraction:
+    k = ROTATION[side]
+    return psi + 90 * k if turn == "L" else 180 - psi + 90 * k
+
+
+@dataclass(frozen=True)
+class PieceKey:
+    """Identity of a piece: entry side, turn (``'L'``, ``'R'``, ``'S'``), kind (``'C'``, ``'CS'``, ``'S'``), exit side."""
+
+    entry: Side
+    turn: str
+    kind: str
+    exit: Side
+
+    @property
+    def path_type(self) -> str:
+        """The MODEL.md path type: ``'S'``, ``'L'``, ``'R'``, ``'LS'`` or ``'RS'``."""
+        if self.kind == "S":
+            return "S"
+        return self.turn + ("S" if self.kind == "CS" else "")
+
+    def __str__(self) -> str:
+        return f"{self.entry.value}:{self.path_type}->{self.exit.value}"
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One continuation of an entry configuration through the cell.
+
+    ``s`` is a backend value (metres) on the directed border into the next
+    cell; ``heading`` is a backend value in radians for turn-only exits and an
+    exact ``Fraction`` in degrees otherwise (see the module docstring).
+    """
+
+    piece: PieceKey
+    s: Any
+    heading: Any
+
+    @property
+    def exit_side(self) -> Side:
+        return self.piece.exit
+
+    @property
+    def path_type(self) -> str:
+        return self.piece.path_type
+
+
+@dataclass(frozen=True)
+class Undecided:
+    """The backend's enclosures did not decide which piece a configuration is in."""
+
+    turn: str | None
+    reason: str
+    candidates: tuple[PieceKey, ...] = ()
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A boundary curve in the (s, theta) plane of a directed border.
+
+    ``implicit(ops, s, theta)`` is zero exactly on the curve (radians,
+    metres); ``branches(ops, s)``, when given, returns explicit headings
+    ``theta = Theta(s)`` (radians, possibly not in the side's range: only the
+    part inside the range is relevant).  ``name`` says what happens on it.
+    """
+
+    name: str
+    implicit: Callable[..., Any]
+    branches: Callable[..., Any] | None = None
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A piece of an entry side's forward map (see :meth:`CellMap.pieces`).
+
+    ``boundary`` lists the curves on which the piece's domain can end (its
+    Theta curves, plus the entry side's ends ``s = 0``, ``s = d`` and the
+    turn-direction lines, which are constant headings); ``image_boundary``
+    the curves in exit coordinates bounding its image (Phi curves; for a CS
+    piece the image is a segment of positions at the exact heading
+    ``theta_c``).  A piece may be empty for a particular cell: the list is
+    of every piece the command allows, not only non-empty ones.
+    """
+
+    key: PieceKey
+    cell: "CellMap" = field(repr=False)
+    boundary: tuple[Curve, ...] = ()
+    image_boundary: tuple[Curve, ...] = ()
+
+    def contains(self, s, theta, ops: Ops = INTERVAL) -> Tri:
+        """Whether the entry configuration ``(s, theta)`` (metres, radians) lies in this piece.
+
+        Three-valued on rigorous backends; a numpy boolean array on the float backend.
+        """
+        with ops.scope():
+            return self.cell._piece_condition(self.key, ops, ops.value(s), ops.value(theta))
+
+    # -- preimage primitives ------------------------------------------------
+    def inverse(self, s1, theta1, ops: Ops = INTERVAL):
+        """C pieces: the entry ``(s, theta)`` (metres, radians) of the exit ``(s1, theta1)``.
+
+        ``(s1, theta1)`` are in the next cell's conventions (as returned by
+        :meth:`CellMap.forward`).  Valid for exits in the piece's image; the
+        result lies in the piece exactly when ``(s1, theta1)`` is in its image.
+        """
+        if self.key.kind != "C":
+            raise InputError(f"{self.key} is not a turn-only (C) piece; it has no inverse")
+        c = self.cell
+        fn = _k.KERNELS[_case(self.key.entry, self.key.turn)]["inverse"][self.key.exit.value]
+        with ops.scope():
+            return fn(ops, *c._params(ops, self.key.entry, self.key.turn), ops.value(s1), ops.value(theta1))
+
+    def level(self, s, theta, ops: Ops = INTERVAL):
+        """CS pieces: the offset ``x_T sin(theta_c) - y_T cos(theta_c)`` (metres) of the straight line.
+
+        Constant on the preimage of one exit position; the exit position is an
+        affine function of it (:meth:`exit_of_level`, :meth:`level_of_exit`).
+        """
+        self._need_cs()
+        fn = _k.KERNELS[_case(self.key.entry, self.key.turn)]["level"]
+        with ops.scope():
+            return fn(ops, *self.cell._params(ops, self.key.entry, self.key.turn), ops.value(s), ops.value(theta))
+
+    def level_of_exit(self, s1, ops: Ops = INTERVAL):
+        """CS pieces: the level whose line leaves through the exit side at position ``s1``."""
+        self._need_cs()
+        fn = getattr(_k, f"exit_to_level_{self.key.exit.value}")
+        with ops.scope():
+            return fn(ops, ops.value(self.cell.d), self.cell._tc_ray(ops), ops.value(s1))
+
+    def exit_of_level(self, lam, ops: Ops = INTERVAL):
+        """CS pieces: the exit position (metres, next cell's convention) of the line with level ``lam``."""
+        self._need_cs()
+        fn = getattr(_k, f"level_to_exit_{self.key.exit.value}")
+        with ops.scope():
+            return fn(ops, ops.value(self.cell.d), self.cell._tc_ray(ops), lam)
+
+    def level_curve_theta(self, lam, s, ops: Ops = INTERVAL):
+        """CS pieces: heading (radians) at entry position ``s`` on the level curve ``{level = lam}``.
+
+        The preimage of exit positions between ``s1_a`` and ``s1_b`` is the part
+        of the piece between the level curves of ``level_of_exit(s1_a)`` and
+        ``level_of_exit(s1_b)``.
+        """
+        self._need_cs()
+        fn = _k.KERNELS[_case(self.key.entry, self.key.turn)]["level_curve_th"]
+        with ops.scope():
+            return fn(ops, *self.cell._params(ops, self.key.entry, self.key.turn), lam, ops.value(s))
+
+    def level_curve_s(self, lam, theta, ops: Ops = INTERVAL):
+        """CS pieces: entry position at heading ``theta`` on ``{level = lam}`` (undefined when
+        the command is parallel to the entry side)."""
+        self._need_cs()
+        fn = _k.KERNELS[_case(self.key.entry, self.key.turn)]["level_curve_s"]
+        with ops.scope():
+            return fn(ops, *self.cell._params(ops, self.key.entry, self.key.turn), lam, ops.value(theta))
+
+    def _need_cs(self):
+        if self.key.kind != "CS":
+            raise InputError(f"{self.key} is not a turn-then-straight (CS) piece")
+
+
+class CellMap:
+    """The forward map of one free cell (side ``d``, turning radius ``r``, command ``theta_c``).
+
+    Parameters
+    ----------
+    d, r:
+        Cell size and turning radius in metres (exact: int or Fraction; a
+        float is taken at its exact binary value).  Any ``r > 0`` is allowed,
+        including ``r <= d``.
+    theta_c:
+        Commanded heading in degrees, exact (``Fraction``/int).
+    tie:
+        What happens at a heading error of exactly 180 degrees.
+    """
+
+    def __init__(self, d, r, theta_c, tie: Tie = Tie.BOTH):
+        self.d = Fraction(d)
+        self.r = Fraction(r)
+        if not (self.d > 0 and self.r > 0):
+            raise InputError("cell size and turning radius must be > 0")
+        self.theta_c = Fraction(theta_c) % 360
+        self.tie = Tie(tie)
+        # exact canonical command (degrees, in [0, 360)) per (side, turn), and the
+        # representative of theta_c passed to that case's kernels
+        self._tcc: dict[tuple[Side, str], Fraction] = {}
+        self._tc_rep: dict[tuple[Side, str], Fraction] = {}
+        for side in Side:
+            for turn in ("L", "R"):
+                tcc = _to_canonical_deg(side, turn, self.theta_c) % 360
+                self._tcc[side, turn] = tcc
+                self._tc_rep[side, turn] = _from_canonical_deg(side, turn, tcc)
+        sin_sign = 0 if self.theta_c in (0, 180) else (1 if self.theta_c < 180 else -1)
+        cos_sign = 0 if self.theta_c in (90, 270) else (1 if (self.theta_c < 90 or self.theta_c > 270) else -1)
+        #: sides a straight flight with heading theta_c can leave through (exact)
+        self.ray_sides = tuple(
+            sd
+            for sd, ok in ((Side.N, sin_sign > 0), (Side.S, sin_sign < 0), (Side.E, cos_sign > 0), (Side.W, cos_sign < 0))
+            if ok
+        )
+
+    def __repr__(self) -> str:
+        return f"CellMap(d={self.d}, r={self.r}, theta_c={self.theta_c}, tie={self.tie.value})"
+
+    # -- parameters -----------------------------------------------------------
+    def _params(self, ops: Ops, side: Side, turn: str):
+        return (ops.value(self.d), ops.value(self.r), ops.radians(self._tc_rep[side, turn]))
+
+    def _tc_ray(self, ops: Ops):
+        return ops.radians(self.theta_c)
+
+    def turns_possible(self, side: Side) -> tuple[str, ...]:
+        """Turn directions some entry heading of ``side`` leads to (``'L'``, ``'R'``)."""
+        out = []
+        for turn in ("L", "R"):
+            tcc = self._tcc[side, turn]
+            # left turns (canonical frame) need ph in (max(0, tcc - 180), min(180, tcc)): non-empty iff tcc > 0
+            if tcc > 0:
+                out.append(turn)
+        return tuple(out)
+
+    def exit_heading_exact(self, exit_side: Side) -> Fraction:
+        """theta_c in degrees, normalised to the range of the next cell's entry side."""
+        return normalise_on_side(exit_side.opposite, self.theta_c)
+
+    # -- decisions -------------------------------------------------------------
+    def _turn_conditions(self, ops: Ops, side: Side, theta):
+        """(left, right) conditions for an entry heading ``theta`` (radians, backend value)."""
+        k = ROTATION[side]
+        phi = theta - ops.rational(k, 2) * ops.pi
+        tcc = ops.radians(self._tcc[side, "L"])
+        pi = ops.pi
+        left = ops.lt(tcc - pi, phi) & ops.lt(phi, tcc)
+        right = (ops.lt(tcc, phi) & ops.lt(phi, tcc + pi)) | ops.lt(phi, tcc - pi)
+        return left, right
+
+    def _turns_exact(self, side: Side, theta_deg: Fraction) -> list[str]:
+        e = (self.theta_c - theta_deg) % 360  # in [0, 360)
+        if e == 0:
+            return ["S"]
+        if e == 180:
+            return {Tie.LEFT: ["L"], Tie.RIGHT: ["R"], Tie.BOTH: ["L", "R"]}[self.tie]
+        return ["L"] if e < 180 else ["R"]
+
+    def _arc_conditions(self, ops: Ops, side: Side, turn: str, s, th):
+        """Condition, per actual exit side (and ``'T'``: turn completes first), that it is the first event."""
+        case = _case(side, turn)
+        K = _k.KERNELS[case]
+        args = self._params(ops, side, turn) + (s, th)
+        exists: dict[str, Any] = {}
+        turned: dict[str, Any] = {}
+        for X in _CANONICAL_EVENTS:
+            A = _k.EVENT_SIDES[case][X]
+            cond = None
+            if A in K["exists"]:
+                for atom in K["exists"][A](ops, *args):
+                    c = ops.ge0(atom)
+                    cond = c if cond is None else cond & c
+            exists[A] = cond  # None: always exists
+            turned[A] = K["turned"][A](ops, *args)
+        exists["T"] = None
+        turned["T"] = K["turned"]["T"](ops, *args)
+        first = {}
+        for A in turned:
+            cond = exists[A]
+            for B in turned:
+                if B == A:
+                    continue
+                earlier = ops.lt(turned[A], turned[B])
+                c = earlier if exists[B] is None else (~exists[B]) | earlier
+                cond = c if cond is None else cond & c
+            first[A] = cond
+        return first
+
+    def _ray_conditions(self, ops: Ops, x, y, exclude: Side | None = None):
+        """Condition per side that the ray from (x, y) with heading theta_c leaves through it first."""
+        d = ops.value(self.d)
+        tc = self._tc_ray(ops)
+        sides = [sd for sd in self.ray_sides if sd is not exclude]
+        times = {sd: getattr(_k, f"ray_time_{sd.value}")(ops, d, tc, x, y) for sd in sides}
+        first = {}
+        for A in sides:
+            cond = None
+            for B in sides:
+                if B is A:
+                    continue
+                c = ops.lt(times[A], times[B])
+                cond = c if cond is None else cond & c
+            first[A] = cond if cond is not None else _always(ops, x)
+        return first
+
+    def _ray_exit(self, ops: Ops, A: Side, x, y):
+        lam = _k.point_level(ops, self._tc_ray(ops), x, y)
+        return getattr(_k, f"level_to_exit_{A.value}")(ops, ops.value(self.d), self._tc_ray(ops), lam)
+
+    def _piece_condition(self, key: PieceKey, ops: Ops, s, th):
+        left, right = self._turn_conditions(ops, key.entry, th)
+        if key.turn == "S":
+            raise InputError("straight pieces are lines theta = theta_c; test them exactly with forward()")
+        turn_cond = left if key.turn == "L" else right
+        first = self._arc_conditions(ops, key.entry, key.turn, s, th)
+        if key.kind == "C":
+            return turn_cond & first[key.exit.value]
+        x, y = _k.KERNELS[_case(key.entry, key.turn)]["turn_end"](
+            ops, *self._params(ops, key.entry, key.turn), s, th
+        )
+        ray = self._ray_conditions(ops, x, y)
+        if key.exit not in ray:
+            return turn_cond & ~_always(ops, s)
+        return turn_cond & first["T"] & ray[key.exit]
+
+    # -- forward map --------------------------------------------------------------
+    def forward(self, side: Side, s, theta, ops: Ops = INTERVAL) -> list[Branch | Undecided]:
+        """Continuations of the entry configuration ``(side, s, theta)`` through this cell.
+
+        ``s`` in metres (int, float, Fraction or a backend value); ``theta``
+        either an exact heading (``Fraction``/int, **degrees**) or a float /
+        backend value in **radians**, in ``HEADING_RANGE_DEG[side]``.  Returns
+        one :class:`Branch` per continuation (two for a tie under
+        ``Tie.BOTH``), or an :class:`Undecided` where the backend's enclosures
+        do not decide the piece.  On rigorous backends every returned value
+        encloses the exact exit.
+        """
+        side = Side(side)
+        with ops.scope():
+            sv = ops.value(s)
+            if isinstance(theta, (Fraction, int)):
+                theta_deg = normalise_on_side(side, Fraction(theta))
+                lo, hi = HEADING_RANGE_DEG[side]
+                if not lo < theta_deg < hi:
+                    raise InputError(f"heading {theta} does not point into the cell across side {side.value}")
+                turns = self._turns_exact(side, theta_deg)
+                th = ops.radians(theta_deg)
+            else:
+                th = ops.value(theta)
+                left, right = self._turn_conditions(ops, side, th)
+                if _yes(ops, left):
+                    turns = ["L"]
+                elif _yes(ops, right):
+                    turns = ["R"]
+                else:
+                    return [Undecided(None, "turn direction (heading within the enclosure of theta_c or theta_c + 180)")]
+            return [self._forward_turn(ops, side, turn, sv, th) for turn in turns]
+
+    def _forward_turn(self, ops: Ops, side: Side, turn: str, s, th) -> Branch | Undecided:
+        if turn == "S":
+            x, y = _entry_point(ops, side, s, ops.value(self.d))
+            ray = self._ray_conditions(ops, x, y, exclude=side)
+            A = _winner(ops, ray)
+            if A is None:
+                return Undecided("S", "exit side of the straight path", tuple(PieceKey(side, "S", "S", a) for a in ray))
+            return Branch(PieceKey(side, "S", "S", A), self._ray_exit(ops, A, x, y), self.exit_heading_exact(A))
+        first = self._arc_conditions(ops, side, turn, s, th)
+        A = _winner(ops, first)
+        case = _case(side, turn)
+        if A is None:
+            cands = tuple(PieceKey(side, turn, "C", _SIDE[a]) for a in first if a != "T")
+            return Undecided(turn, "first event of the turn", cands)
+        if A != "T":
+            s1, th1 = _k.KERNELS[case]["exit"][A](ops, *self._params(ops, side, turn), s, th)
+            return Branch(PieceKey(side, turn, "C", _SIDE[A]), s1, th1)
+        x, y = _k.KERNELS[case]["turn_end"](ops, *self._params(ops, side, turn), s, th)
+        ray = self._ray_conditions(ops, x, y)
+        B = _winner(ops, ray)
+        if B is None:
+            return Undecided(turn, "exit side of the straight part", tuple(PieceKey(side, turn, "CS", b) for b in ray))
+        return Branch(PieceKey(side, turn, "CS", B), self._ray_exit(ops, B, x, y), self.exit_heading_exact(B))
+
+    def forward_batch(self, side: Side, s, theta) -> dict[str, np.ndarray]:
+        """Vectorised float forward map (not rigorous) for arrays ``s`` (m) and ``theta`` (rad).
+
+        Returns arrays of equal shape: ``turn`` ('L', 'R' or '' where the
+        heading is exactly theta_c or theta_c + 180 in floats), ``kind``
+        ('C', 'CS' or ''), ``exit`` (side letter or ''), ``s`` and ``heading``
+        (radians, in the next cell's convention; NaN where undefined).
+        """
+        ops = FLOAT
+        side = Side(side)
+        s = np.asarray(s, dtype=float)
+        th = np.asarray(theta, dtype=float)
+        n = s.shape
+        out = {
+            "turn": np.full(n, "", dtype="<U1"),
+            "kind": np.full(n, "", dtype="<U2"),
+            "exit": np.full(n, "", dtype="<U1"),
+            "s": np.full(n, np.nan),
+            "heading": np.full(n, np.nan),
+        }
+        left, right = self._turn_conditions(ops, side, th)
+        for turn, mask in (("L", left), ("R", right)):
+            idx = np.nonzero(mask)
+            if not idx[0].size:
+                continue
+            ss, tt = s[idx], th[idx]
+            params = self._params(ops, side, turn)
+            case = _case(side, turn)
+            first = self._arc_conditions(ops, side, turn, ss, tt)
+            out["turn"][idx] = turn
+            for A, cond in first.items():
+                sub = np.nonzero(cond)[0]
+                if not sub.size:
+                    continue
+                where = tuple(i[sub] for i in idx)
+                if A != "T":
+                    s1, th1 = _k.KERNELS[case]["exit"][A](ops, *params, ss[sub], tt[sub])
+                    out["kind"][where], out["exit"][where] = "C", A
+                    out["s"][where], out["heading"][where] = s1, th1
+                    continue
+                x, y = _k.KERNELS[case]["turn_end"](ops, *params, ss[sub], tt[sub])
+                for B, rc in self._ray_conditions(ops, x, y).items():
+                    sub2 = np.nonzero(rc)[0]
+                    if not sub2.size:
+                        continue
+                    where2 = tuple(w[sub2] for w in where)
+                    out["kind"][where2], out["exit"][where2] = "CS", B.value
+                    out["s"][where2] = self._ray_exit(ops, B, x[sub2], y[sub2])
+                    out["heading"][where2] = float(self.exit_heading_exact(B)) * np.pi / 180
+        return out
+
+    # -- pieces ------------------------------------------------------------------
+    def pieces(self, side: Side) -> list[Piece]:
+        """The pieces of entry side ``side``: every (turn, kind, exit side) the command allows.
+
+        Turn-only (C) pieces exist for each exit side (including the entry
+        side); turn-then-straight (CS) pieces only for the sides a straight
+        line with heading ``theta_c`` can leave through; the straight (S)
+        piece is the line ``theta = theta_c`` when theta_c points into the
+        cell.  Together (with the tie line ``theta = theta_c + 180`` going to
+        the tie policy) their domains partition the side's configurations up
+        to their boundary curves.
+        """
+        side = Side(side)
+        out: list[Piece] = []
+        for turn in self.turns_possible(side):
+            case = _case(side, turn)
+            K = _k.KERNELS[case]
+            for A in sorted(K["exit"]):
+                key = PieceKey(side, turn, "C", _SIDE[A])
+                out.append(Piece(key, self, self._c_boundary(case, A), self._c_image_boundary(case, A)))
+            for B in self.ray_sides:
+                key = PieceKey(side, turn, "CS", B)
+                out.append(Piece(key, self, self._cs_boundary(case, B)))
+        lo, hi = HEADING_RANGE_DEG[side]
+        if lo < normalise_on_side(side, self.theta_c) < hi:
+            for B in self.ray_sides:
+                if B is not side:
+                    out.append(Piece(PieceKey(side, "S", "S", B), self))
+        return out
+
+    def _curve(self, case: str, name: str, label: str) -> Curve:
+        K = _k.KERNELS[case]
+        side, turn = _SIDE[case[0]], case[1]
+        imp = K["curve"][name]
+        br = K["curve_branches"][name]
+        return Curve(
+            label,
+            lambda ops, s, th, f=imp: f(ops, *self._params(ops, side, turn), s, th),
+            lambda ops, s, f=br: f(ops, *self._params(ops, side, turn), s),
+        )
+
+    def _label(self, case: str, name: str) -> str:
+        sides = _k.EVENT_SIDES[case]
+        head, tail = name.rsplit("_", 1)
+        if head == "corner":
+            return "corner_" + "".join(sorted(sides[c] for c in tail))
+        return f"{head}_{sides[tail]}"
+
+    def _c_boundary(self, case: str, A: str) -> tuple[Curve, ...]:
+        inv = {v: k for k, v in _k.EVENT_SIDES[case].items()}
+        X = inv[A]
+        names = [f"turn_on_{X}"]
+        if X != "S":
+            names.append(f"tangent_{X}")
+        names += [c for c in ("corner_NE", "corner_NW", "corner_SW") if X in c.split("_")[1]]
+        return tuple(self._curve(case, n, self._label(case, n)) for n in names)
+
+    def _cs_boundary(self, case: str, B: Side) -> tuple[Curve, ...]:
+        curves = [self._curve(case, f"turn_on_{X}", self._label(case, f"turn_on_{X}")) for X in _CANONICAL_EVENTS]
+        side, turn = _SIDE[case[0]], case[1]
+        level = _k.KERNELS[case]["level"]
+        for corner in _corners_of(B):
+            cx, cy = corner
+
+            def g(ops, s, th, cx=cx, cy=cy):
+                lam = level(ops, *self._params(ops, side, turn), s, th)
+                return lam - _k.point_level(ops, self._tc_ray(ops), ops.value(self.d) * cx, ops.value(self.d) * cy)
+
+            curves.append(Curve(f"straight part through the corner ({cx}d, {cy}d)", g))
+        return tuple(curves)
+
+    def _c_image_boundary(self, case: str, A: str) -> tuple[Curve, ...]:
+        K = _k.KERNELS[case]
+        side, turn = _SIDE[case[0]], case[1]
+        out = []
+        for tag in ("0", "d"):
+            imp = K["image"][A][tag]
+            br = K["image_branches"][A][tag]
+            out.append(
+                Curve(
+                    f"exits of C paths from the entry corner s={tag}",
+                    lambda ops, s1, th1, f=imp: f(ops, *self._params(ops, side, turn), s1, th1),
+                    lambda ops, s1, f=br: f(ops, *self._params(ops, side, turn), s1),
+                )
+            )
+        exit_side = _SIDE[A]
+        tc_next = normalise_on_side(exit_side.opposite, self.theta_c)
+        out.append(Curve("turn completes on the border: heading theta_c",
+                         lambda ops, s1, th1, t=tc_next: th1 - ops.radians(t)))
+        return tuple(out)
+
+
+def _corners_of(side: Side):
+    return {Side.N: ((0, 1), (1, 1)), Side.S: ((0, 0), (1, 0)), Side.E: ((1, 0), (1, 1)), Side.W: ((0, 0), (0, 1))}[side]
+
+
+def _entry_point(ops, side: Side, s, d):
+    zero = ops.rational(0, 1)
+    return {Side.S: (s, zero), Side.N: (s, d), Side.W: (zero, s), Side.E: (d, s)}[side]
+
+
+def _always(ops, like):
+    if ops.rigorous:
+        return Tri.YES
+    return np.ones(np.shape(like), dtype=bool)
+
+
+def _yes(ops, cond) -> bool:
+    if ops.rigorous:
+        return cond is Tri.YES
+    return bool(np.all(cond))
+
+
+def _winner(ops, conds: dict):
+    """The key whose condition is certainly true (scalar use), or None."""
+    for key in sorted(conds, key=lambda k: getattr(k, "value", k)):
+        if _yes(ops, conds[key]):
+            return key if isinstance(key, Side) else key
+    return None

@@ -9,9 +9,13 @@ Public API:
 * :func:`load_scenario`, :class:`Scenario` — scenario files (format version 1);
 * :func:`simulate` — the closed-form reference simulator (float64 or mpmath);
 * :func:`montecarlo` — the sampling baseline;
+* :class:`CellMap` — one cell's closed-form forward map, its pieces and preimage primitives;
+* :class:`Tri` — the three-valued truth of certified comparisons;
 * :class:`VfexactError` — root of every error raised on purpose.
 """
 
+from .arith import Tri
+from .cellmaps import CellMap
 from .errors import InputError, ScenarioError, VfexactError
 from .scenario import CellKind, Outside, Scenario, Tie, load_scenario
 from .sim import Outcome, SimResult, simulate
@@ -20,6 +24,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CellKind",
+    "CellMap",
     "InputError",
     "Outcome",
     "Outside",
@@ -27,6 +32,7 @@ __all__ = [
     "ScenarioError",
     "SimResult",
     "Tie",
+    "Tri",
     "VfexactError",
     "load_scenario",
     "montecarlo",

@@ -85,7 +85,10 @@ def _describe(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     if isinstance(value, (int, decimal.Decimal)):
-        return str(value)
+        text = str(value) if not isinstance(value, int) or value.bit_length() < 1000 else "a huge integer"
+        if len(text) > 40:
+            text = f"{text[:20]}... (a number of {len(text)} characters)"
+        return text
     if isinstance(value, list):
         return "an array"
     if isinstance(value, dict):
@@ -93,23 +96,60 @@ def _describe(value: Any) -> str:
     return repr(value)  # pragma: no cover
 
 
-def _exact_number(value: Any) -> Fraction | None:
-    """The exact value of a JSON number, or None if ``value`` is not a finite number."""
+# At most this many digits after the decimal point.  Without a bound a short
+# token such as 1e-100000000 would make the exact value (and its decimal text
+# in ``to_json``) astronomically large; no map needs more than a few places.
+MAX_DECIMAL_PLACES = 1000
+
+
+class _TooPrecise(Exception):
+    """A decimal with more than MAX_DECIMAL_PLACES digits after the point."""
+
+    def __init__(self, places: int):
+        self.places = places
+        super().__init__(places)
+
+
+def _exact_number(value: Any, modulo: int | None = None) -> Fraction | None:
+    """The exact value of a JSON number, or None if ``value`` is not a finite number.
+
+    With ``modulo`` the value is reduced modulo that integer (a heading taken
+    modulo 360); a decimal with a large positive exponent such as ``1e100000000``
+    is then reduced without ever forming its value.  Raises :class:`_TooPrecise`
+    for a decimal with more than :data:`MAX_DECIMAL_PLACES` digits after the point.
+    """
     if isinstance(value, bool):
         return None
     if isinstance(value, int):
-        return Fraction(value)
+        return Fraction(value) if modulo is None else Fraction(value % modulo)
     if isinstance(value, decimal.Decimal):
         if not value.is_finite():
             return None
-        return Fraction(value)
+        sign, digits, exponent = value.as_tuple()
+        assert isinstance(exponent, int)
+        if exponent < -MAX_DECIMAL_PLACES:
+            raise _TooPrecise(-exponent)
+        if modulo is not None and exponent > 0:
+            coefficient = decimal.Decimal((sign, digits, 0)).as_integer_ratio()[0]
+            return Fraction(coefficient * pow(10, exponent, modulo) % modulo)
+        q = Fraction(value)
+        return q if modulo is None else q % modulo
     if isinstance(value, float):  # only from in-memory construction
         if not math.isfinite(value):
             return None
-        return Fraction(value)
+        q = Fraction(value)
+        return q if modulo is None else q % modulo
     if isinstance(value, Fraction):
-        return value
+        return value if modulo is None else value % modulo
     return None
+
+
+def _parse_int(text: str) -> int | decimal.Decimal:
+    """JSON integers; one too long for ``int()`` (over 4300 digits) stays an exact Decimal."""
+    try:
+        return int(text)
+    except ValueError:
+        return decimal.Decimal(text)
 
 
 def fraction_to_decimal_text(q: Fraction) -> str:
@@ -294,12 +334,17 @@ class Scenario:
         return text
 
 
+def _key_where(key: str) -> str:
+    """A key as an error names it: bare when plain, else as JSON text (empty, spaces, control characters)."""
+    return key if key and key.isprintable() and key.strip() == key else json.dumps(key)
+
+
 def _reject_duplicates(source: str):
     def hook(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
         out: dict[str, Any] = {}
         for key, value in pairs:
             if key in out:
-                raise ScenarioError(source, key, "the key appears more than once")
+                raise ScenarioError(source, _key_where(key), "the key appears more than once")
             out[key] = value
         return out
 
@@ -312,7 +357,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
         doc = json.loads(
             text,
             parse_float=decimal.Decimal,
-            parse_int=int,
+            parse_int=_parse_int,
             parse_constant=_NonFinite,
             object_pairs_hook=_reject_duplicates(source),
         )
@@ -331,6 +376,12 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     Returns a frozen :class:`Scenario`.  Any broken rule raises
     :class:`ScenarioError` with one message naming the file, the key or
     ``rows[k][i]`` entry, what was found and what was expected.
+
+    Two practical limits beyond the format's rules are refused the same way:
+    a number with more than :data:`MAX_DECIMAL_PLACES` digits after the
+    decimal point, and a ``cell_size`` or ``turn_radius`` outside the range
+    of float64 arithmetic.  Headings of any size are reduced modulo 360
+    exactly (``1e100000000`` is 280) without forming their value.
     """
     source = os.fspath(path)
     try:
@@ -347,16 +398,36 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     return loads_scenario(text, source)
 
 
+def _too_precise(source: str, where: str, exc: _TooPrecise) -> ScenarioError:
+    return ScenarioError(
+        source,
+        where,
+        f"found a number with {exc.places} digits after the decimal point, "
+        f"expected at most {MAX_DECIMAL_PLACES}",
+    )
+
+
 def _positive_length(doc: dict[str, Any], key: str, source: str) -> Fraction:
     value = doc[key]
-    q = _exact_number(value)
+    out_of_range = ScenarioError(
+        source, key, f"found {_describe(value)}, which is outside the range vfexact can compute with"
+    )
+    if isinstance(value, decimal.Decimal) and value.is_finite() and value > 0 and not -400 < value.adjusted() < 400:
+        raise out_of_range  # far beyond float range: refuse before forming the exact value
+    try:
+        q = _exact_number(value)
+    except _TooPrecise as exc:
+        raise _too_precise(source, key, exc) from None
     if q is None:
         raise ScenarioError(
             source, key, f"found {_describe(value)}, expected a finite number > 0 (metres)"
         )
     if q <= 0:
         raise ScenarioError(source, key, f"found {_describe(value)}, expected a number > 0 (metres)")
-    f = float(q)
+    try:
+        f = float(q)
+    except OverflowError:
+        raise out_of_range from None
     if not (math.isfinite(f) and f > 0 and math.isfinite(1.0 / f)):
         raise ScenarioError(
             source, key, f"found {_describe(value)}, which is outside the range vfexact can compute with"
@@ -371,7 +442,7 @@ def _validate(doc: Any, source: str) -> Scenario:
     if unknown:
         raise ScenarioError(
             source,
-            unknown[0],
+            _key_where(unknown[0]),
             f"unknown key; the keys of format version 1 are {', '.join(_TOP_KEYS)}",
         )
     for key in _REQUIRED:
@@ -380,9 +451,10 @@ def _validate(doc: Any, source: str) -> Scenario:
 
     version = doc["vfexact"]
     if isinstance(version, bool) or not isinstance(version, int) or version != FORMAT_VERSION:
-        raise ScenarioError(
-            source, "vfexact", f"found {_describe(version)}, expected the format version, the integer 1"
-        )
+        found = _describe(version)
+        if isinstance(version, decimal.Decimal):
+            found = f"the decimal number {found}"
+        raise ScenarioError(source, "vfexact", f"found {found}, expected the format version, the integer 1")
 
     name = doc.get("name")
     if name is not None and not isinstance(name, str):
@@ -448,14 +520,17 @@ def _validate(doc: Any, source: str) -> Scenario:
                     f"rows[{k}][{i}]",
                     f'found {_describe(entry)}, expected a heading in degrees, "#" (obstacle) or "G" (goal)',
                 )
-            q = _exact_number(entry)
+            try:
+                q = _exact_number(entry, modulo=360)
+            except _TooPrecise as exc:
+                raise _too_precise(source, f"rows[{k}][{i}]", exc) from None
             if q is None:
                 raise ScenarioError(
                     source,
                     f"rows[{k}][{i}]",
                     f'found {_describe(entry)}, expected a finite heading in degrees, "#" (obstacle) or "G" (goal)',
                 )
-            cells.append(q % 360)
+            cells.append(q)
             any_free = True
         grid_rows.append(tuple(cells))
     if not any_free:

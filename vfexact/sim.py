@@ -110,9 +110,10 @@ class _FloatOps:
         self.asin = math.asin
         self.acos = math.acos
         self.sqrt_half = math.sqrt(0.5)
-        #: below this relative difference two computed angles are "too close to call"
+        #: below this difference two computed angles are "too close to call" in float64:
+        #: the whole run is repeated in mpmath at ``escalate_digits`` digits
         self.eps = 1e-9
-        self.refine_digits = 40
+        self.escalate_digits = ESCALATE_DIGITS
 
     def num(self, v: Any) -> float:
         return float(v)
@@ -140,8 +141,10 @@ class _MpOps:
         self._mpmath = mpmath
         self.digits = digits
         self.name = f"mpmath-{digits}"
+        #: two computed angles closer than this are taken as equal (the rounding
+        #: error of a trajectory's history stays far below it)
         self.eps = self._mpmath.mpf(10) ** (-(digits * 2 // 3))
-        self.refine_digits = 2 * digits
+        self.escalate_digits = None
 
     @contextmanager
     def context(self) -> Iterator[None]:
@@ -290,19 +293,7 @@ def _straight(ops, d, x, y, h: _Heading):
     if best < 0:
         best = zero
     sides = tuple(sd for t, sd in cands if t == best)
-    ex = x + best * c
-    ey = y + best * s
-    ex = min(max(ex, zero), d)
-    ey = min(max(ey, zero), d)
-    for sd in sides:
-        if sd is Side.E:
-            ex = d
-        elif sd is Side.W:
-            ex = zero
-        elif sd is Side.N:
-            ey = d
-        else:
-            ey = zero
+    ex, ey = _snap(ops, d, x + best * c, y + best * s, sides)
     all_sides = _on_lines(ops, ex, ey, d)
     touches = []
     events = []
@@ -361,6 +352,13 @@ def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
             k = sigma * (cy - d) / r
         else:
             k = sigma * cy / r
+        if abs(abs(k) - 1) < ops.eps:
+            # (nearly) tangent to the line: ill-conditioned in this precision.
+            # float64 repeats the run in high precision; there, tangency within
+            # eps is taken as exact: a touch, not a crossing.
+            _escalate(ops)
+            k = 1 if k > 0 else -1
+            k = ops.zero + k
         if k > 1 or k < -1:
             continue
         if side is Side.E:
@@ -408,13 +406,8 @@ def _chord_angle(ops, side: Side, sh, ch, sigma: int):
     return 2 * (ops.pi - u) if sigma > 0 else 2 * u
 
 
-def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount, exact=None) -> _Step:
-    """Path in one cell for a given turn direction (sigma) and turn amount (radians).
-
-    ``exact`` is ``(d, r)`` as exact Fractions, used to re-decide in higher
-    precision whether a turn ends before or on the border when the working
-    precision cannot tell.
-    """
+def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount) -> _Step:
+    """Path in one cell for a given turn direction (sigma) and turn amount (radians)."""
     if sigma == 0:
         t, ex, ey, sides, touches, events, vel = _straight(ops, d, x, y, h)
         return _Step("S", 0, ex, ey, h, sides, vel, 0, None, ops.zero, None, touches, events)
@@ -423,9 +416,13 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     events: list[str] = []
     touches: list[Side] = []
     c_path = alpha is not None and alpha < amount
-    if alpha is not None and abs(alpha - amount) <= ops.eps * (1 + amount) and exact is not None:
-        # the turn ends (nearly) on the border: decide in higher precision
-        c_path = _refine_c_path(ops, exact, theta_c, x, y, h, sigma)
+    if alpha is not None and abs(alpha - amount) <= ops.eps * (1 + amount):
+        # The turn ends (nearly) exactly on the border.  float64 cannot tell:
+        # repeat the run in high precision.  There, equality within eps is
+        # taken as exact: the turn completes on the border and the heading is
+        # exactly the command.
+        _escalate(ops)
+        c_path = False
         events.append("turn_ends_on_border")
     if c_path:
         # C path: leaves before completing the turn
@@ -440,8 +437,9 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
         all_sides = _on_lines(ops, ex, ey, d)
         if len(all_sides) > 1:
             events.append("vertex")
-        eh = _Heading(None, ops.mod2pi(phi))
-        vel = (ops.cos(phi), ops.sin(phi))
+        # an immediate exit (no turn at all) keeps an exact heading exact
+        eh = h if (alpha == 0 and h.exact is not None) else _Heading(None, ops.mod2pi(phi))
+        vel = _sincos(ops, eh)[::-1] if eh is h else (ops.cos(phi), ops.sin(phi))
         return _Step(
             "L" if sigma > 0 else "R", sigma, ex, ey, eh, all_sides, vel, sigma,
             (cx, cy), alpha, None, tuple(touches), tuple(events),
@@ -455,9 +453,8 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     sc, cc = _sincos(ops, hc)
     wx = cx + sigma * r * sc
     wy = cy - sigma * r * cc
-    zero = ops.zero
-    wx = min(max(wx, zero), d)
-    wy = min(max(wy, zero), d)
+    wx = _to_line(ops, wx, d)
+    wy = _to_line(ops, wy, d)
     t, ex, ey, sides2, touches2, events2, vel = _straight(ops, d, wx, wy, hc)
     return _Step(
         "LS" if sigma > 0 else "RS", sigma, ex, ey, hc, sides2, vel, 0,
@@ -465,37 +462,31 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     )
 
 
-def _refine_c_path(ops, exact, theta_c: Fraction, x, y, h: _Heading, sigma: int) -> bool:
-    """Does the arc leave the cell strictly before its turn completes?  (higher precision)
+def _to_line(ops, v, d):
+    """A coordinate in [0, d], put exactly on the side line 0 or d when it is within eps of it.
 
-    Equality (the turn completes exactly on the border) counts as completed:
-    the heading is then exactly the command.
+    Exactly on the line or clearly off it: unchanged (clamped).  Within
+    ``eps * d`` of a line but not on it: float64 repeats the run in high
+    precision; high precision takes it as on the line (the position is the
+    exact geometric coincidence, up to rounding far below eps).
     """
-    dq, rq = exact
-    hi = _MpOps(ops.refine_digits)
-    with hi.context():
-        hh = _Heading(h.exact, hi.rad(h.exact)) if h.exact is not None else _Heading(None, hi.num(h.rad))
-        choices = [c for c in _choices(hi, theta_c, Tie.BOTH, hh) if c[0] == sigma]
-        if not choices:  # the turn direction itself was decided differently: keep the working result
-            return True
-        amount = choices[0][1]
-        alpha, _, _, _ = _arc_exit(hi, hi.num(dq), hi.num(rq), hi.num(x), hi.num(y), hh, sigma)
-        return alpha is not None and alpha < amount - hi.eps
+    zero = ops.zero
+    v = min(max(v, zero), d)
+    for line in (zero, d):
+        gap = abs(v - line)
+        if gap != 0 and gap < ops.eps * d:
+            _escalate(ops)
+            return line
+    return v
 
 
 def _snap(ops, d, ex, ey, sides):
+    """An exit point: exactly on the exit side(s); the other coordinate via :func:`_to_line`."""
     zero = ops.zero
-    ex = min(max(ex, zero), d)
-    ey = min(max(ey, zero), d)
-    for sd in sides:
-        if sd is Side.E:
-            ex = d
-        elif sd is Side.W:
-            ex = zero
-        elif sd is Side.N:
-            ey = d
-        elif sd is Side.S:
-            ey = zero
+    on_x = [sd for sd in sides if sd in (Side.W, Side.E)]
+    on_y = [sd for sd in sides if sd in (Side.S, Side.N)]
+    ex = (d if on_x[0] is Side.E else zero) if on_x else _to_line(ops, ex, d)
+    ey = (d if on_y[0] is Side.N else zero) if on_y else _to_line(ops, ey, d)
     return ex, ey
 
 
@@ -511,39 +502,47 @@ def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, A
             amount = ops.pi
             return [(s, amount, True) for s in _tie_sigmas(tie)]
         return [(1 if e > 0 else -1, ops.rad(abs(e)), False)]
-    if h.rad == 0:
-        # the only number that can meet a command exactly (0 or 180 degrees)
-        return _choices(ops, theta_c, tie, _Heading(Fraction(0), h.rad))
     e = ops.mod2pi(ops.rad(theta_c) - h.rad)
     if e > ops.pi:
         e -= ops.two_pi
-    if abs(e) < ops.eps or abs(ops.pi - abs(e)) < ops.eps:
-        # Too close to call in this precision.  A nonzero number h is never an
-        # exact rational multiple of pi, so the true error is neither 0 nor 180
-        # degrees: decide its sign in higher precision.
-        sigma, mag = _refine_error(ops, theta_c, h.rad)
-        if sigma == 0:  # still unresolved: take it as a tie (both turns under "both")
-            return [(s_, ops.pi, True) for s_ in _tie_sigmas(tie)]
-        return [(sigma, mag, False)]
-    if e == 0:
-        return [(0, ops.zero, False)]
-    if e == ops.pi:
-        return [(s_, ops.pi, True) for s_ in _tie_sigmas(tie)]
+    # _snap_heading has turned headings at (nearly) 0 or 180 degrees of error into exact ones
     return [(1 if e > 0 else -1, abs(e), False)]
 
 
-def _refine_error(ops, theta_c: Fraction, h_rad):
-    """Sign and size of wrap(θc − h) for a numeric heading, in higher precision."""
-    hi = _MpOps(ops.refine_digits)
-    with hi.context():
-        e = hi.mod2pi(hi.rad(theta_c) - hi.num(h_rad))
-        if e > hi.pi:
-            e -= hi.two_pi
-        if abs(e) < hi.eps or abs(hi.pi - abs(e)) < hi.eps:
-            return 0, None
-        sigma = 1 if e > 0 else -1
-        mag = abs(e)
-    return sigma, ops.num(mag) if not isinstance(ops, _FloatOps) else float(mag)
+class _Escalate(Exception):
+    """float64 met a decision it cannot make; the run is repeated in high precision."""
+
+
+ESCALATE_DIGITS = 60
+
+
+def _escalate(ops) -> None:
+    if ops.escalate_digits is not None:
+        raise _Escalate()
+
+
+def _snap_heading(ops, theta_c: Fraction, h: _Heading) -> _Heading:
+    """Recognise a numeric heading that is exactly at error 0 or 180 degrees.
+
+    A heading known only as a number (after a partial turn) can still be
+    exactly the command, or exactly opposite: symmetric arcs over equal
+    heights bring it back to an exact value.  Such coincidences are decided
+    here: in float64 any error within ``eps`` of 0 or 180 degrees repeats the
+    run in high precision; in high precision an error within ``eps`` of 0 or
+    180 degrees is taken as exact, and the heading becomes the exact value.
+    """
+    if h.exact is not None:
+        return h
+    e = ops.mod2pi(ops.rad(theta_c) - h.rad)
+    if e > ops.pi:
+        e -= ops.two_pi
+    if abs(e) < ops.eps:
+        _escalate(ops)
+        return _exact_heading(ops, theta_c)
+    if abs(ops.pi - abs(e)) < ops.eps:
+        _escalate(ops)
+        return _exact_heading(ops, theta_c + 180)
+    return h
 
 
 def _tie_sigmas(tie: Tie) -> tuple[int, ...]:
@@ -599,17 +598,33 @@ def cell_exit(
     """
     ops = _ops_for(digits)
     tie = Tie(tie)
+    try:
+        return _cell_exit(ops, d, r, Fraction(theta_c), tie, x, y, heading)
+    except _Escalate:
+        hi = _MpOps(ops.escalate_digits)
+        out = _cell_exit(hi, d, r, Fraction(theta_c), tie, x, y, heading)
+        return [
+            CellPassage(
+                c.path_type, c.exit_side, c.exit_sides, float(c.x), float(c.y),
+                c.heading if isinstance(c.heading, Fraction) else float(c.heading), c.tie,
+                c.events + ("escalated",),
+            )
+            for c in out
+        ]
+
+
+def _cell_exit(ops, d, r, theta_c: Fraction, tie: Tie, x, y, heading) -> list[CellPassage]:
     with ops.context():
-        dn, rn = ops.num(Fraction(d) if not isinstance(d, float) else d), ops.num(
-            Fraction(r) if not isinstance(r, float) else r
-        )
+        dn = ops.num(d if isinstance(d, float) else Fraction(d))
+        rn = ops.num(r if isinstance(r, float) else Fraction(r))
         xn, yn = ops.num(x), ops.num(y)
-        h = _exact_heading(ops, Fraction(heading)) if isinstance(heading, Fraction) else _Heading(
-            None, ops.mod2pi(ops.num(heading))
-        )
+        if isinstance(heading, Fraction):
+            h = _exact_heading(ops, heading)
+        else:
+            h = _snap_heading(ops, theta_c, _Heading(None, ops.mod2pi(ops.num(heading))))
         out = []
-        for sigma, amount, is_tie in _choices(ops, Fraction(theta_c), tie, h):
-            st = _cell_step(ops, dn, rn, Fraction(theta_c), xn, yn, h, sigma, amount, (Fraction(d), Fraction(r)))
+        for sigma, amount, is_tie in _choices(ops, theta_c, tie, h):
+            st = _cell_step(ops, dn, rn, theta_c, xn, yn, h, sigma, amount)
             eh = st.exit_heading
             out.append(
                 CellPassage(
@@ -745,7 +760,7 @@ class _Runner:
             return ("end", Outcome.OBSTACLE, f"entered obstacle cell ({i}, {j}) {how}")
         if kind is CellKind.GOAL:
             return ("end", Outcome.GOAL, f"entered goal cell ({i}, {j}) {how}")
-        return ("state", (i, j, lx, ly, h))
+        return ("state", (i, j, lx, ly, _snap_heading(self.ops, self.sc.heading(i, j), h)))
 
     def global_xy(self, i, j, lx, ly):
         return (i * self.d + lx, j * self.d + ly)
@@ -760,7 +775,7 @@ class _Runner:
         if len(choices) > 1 or (choices and choices[0][2]):
             self.events.append("tie")
         for sigma, amount, _is_tie in choices:
-            st = _cell_step(ops, d, self.r, theta_c, lx, ly, h, sigma, amount, (self.sc.d, self.sc.r))
+            st = _cell_step(ops, d, self.r, theta_c, lx, ly, h, sigma, amount)
             self.events.extend(st.events)
             piece = self.piece(i, j, lx, ly, h, st)
             succs.extend((piece, nxt) for nxt in self.exits(i, j, st))
@@ -772,9 +787,12 @@ class _Runner:
         center = None if st.center is None else self.global_xy(i, j, *st.center)
         switch = None if st.switch is None else self.global_xy(i, j, *st.switch)
         eh = st.exit_heading
+        events = st.events
+        if abs(st.exit_x - lx) + abs(st.exit_y - ly) <= self.ops.eps * self.d:
+            events = events + ("zero_length",)
         return Piece(
             st.path_type, (i, j), (x0, y0, h.rad), (x1, y1, eh.rad), h.exact, eh.exact,
-            st.sigma, center, st.turn, switch, self.r, st.events,
+            st.sigma, center, st.turn, switch, self.r, events,
         )
 
     def exits(self, i, j, st: _Step):
@@ -844,7 +862,7 @@ class _Runner:
         memo: dict = {}
         path: list[Piece] = []
         steps = 0
-        first_leaf: tuple[tuple[Piece, ...], str] | None = None
+        leaves: dict[Outcome, tuple[tuple[Piece, ...], str]] = {}  # first leaf of each outcome
         seen: set[Outcome] = set()
 
         def finish(outcome: Outcome, pieces, reason) -> SimResult:
@@ -866,13 +884,25 @@ class _Runner:
             piece, nxt = f.succs[f.idx]
             f.idx += 1
             here = path + [piece] if piece is not None else list(path)
+            if (
+                piece is not None and path and path[-1] is not None
+                and "zero_length" in piece.events and "zero_length" in path[-1].events
+            ):
+                # Two cells in a row hand the vehicle back and forth without it
+                # moving: a sliding motion along their shared border, which the
+                # model's rules do not resolve (a measure-zero case).  Undecided,
+                # never safe.
+                seen.add(Outcome.BUDGET)
+                self.events.append("chattering")
+                leaves.setdefault(Outcome.BUDGET, (tuple(here), f"undecided: chattering along the border of cell {piece.cell}"))
+                f.result = _worse(f.result, Outcome.BUDGET)
+                continue
             if nxt[0] == "end":
                 _, outcome, reason = nxt
                 seen.add(outcome)
                 if outcome is Outcome.OBSTACLE:
                     return finish(outcome, here, reason)
-                if first_leaf is None:
-                    first_leaf = (tuple(here), reason)
+                leaves.setdefault(outcome, (tuple(here), reason))
                 f.result = _worse(f.result, outcome)
                 continue
             state = nxt[1]
@@ -880,8 +910,7 @@ class _Runner:
             key = (i, j, lx, ly, hh.key())
             if key in on_stack:
                 seen.add(Outcome.LOOP)
-                if first_leaf is None:
-                    first_leaf = (tuple(here), f"revisited cell ({i}, {j}) in the same state: a loop")
+                leaves.setdefault(Outcome.LOOP, (tuple(here), f"revisited cell ({i}, {j}) in the same state: a loop"))
                 f.result = _worse(f.result, Outcome.LOOP)
                 continue
             if key in memo:
@@ -895,7 +924,7 @@ class _Runner:
             on_stack.add(key)
             path.append(piece)  # None for the root's start choices
         outcome = root.result if root.result is not None else Outcome.LOOP
-        pieces, reason = first_leaf if first_leaf is not None else ((), "")
+        pieces, reason = leaves.get(outcome, ((), ""))
         pieces = tuple(p for p in pieces if p is not None)
         if outcome is not Outcome.OBSTACLE and outcome is not Outcome.BUDGET and len(seen) > 1:
             reason = f"{reason} (continuations ended: {', '.join(sorted(o.value for o in seen))})"
@@ -988,7 +1017,26 @@ def simulate(
             h = _Heading(None, ops.mod2pi(tn))
         if not (_finite(xn) and _finite(yn)):
             raise InputError(f"start position must be finite, got ({x!r}, {y!r})")
-        return _Runner(scenario, ops, max_steps).run(xn, yn, h)
+        try:
+            return _Runner(scenario, ops, max_steps).run(xn, yn, h)
+        except _Escalate:
+            pass
+    # float64 met a decision it cannot make (an error of nearly 0 or 180 degrees,
+    # a turn ending nearly on a border): the whole run is repeated in high precision
+    res = simulate(scenario, x, y, theta, theta_deg=theta_deg, digits=ops.escalate_digits, max_steps=max_steps)
+    return _as_float(res, f"{ops.name} (decided in mpmath-{ops.escalate_digits})")
+
+
+def _as_float(res: SimResult, precision: str) -> SimResult:
+    def f(t):
+        return None if t is None else tuple(float(v) for v in t)
+
+    pieces = tuple(
+        Piece(p.kind, p.cell, f(p.start), f(p.end), p.start_exact, p.end_exact, p.sigma, f(p.center),
+              float(p.turn), f(p.switch), float(p.radius), p.events)
+        for p in res.pieces
+    )
+    return SimResult(res.outcome, pieces, res.outcomes, res.reason, res.steps, res.events + ("escalated",), precision)
 
 
 def _finite(v) -> bool:

@@ -112,6 +112,13 @@ class _Rows:
         return len(self.sid)
 
 
+def _near_line(v: np.ndarray, d: float) -> np.ndarray:
+    """Within eps*d of a side line but not on it: the reference simulator decides (sim._to_line)."""
+    g0 = np.abs(v)
+    g1 = np.abs(v - d)
+    return ((g0 != 0) & (g0 < _EPS * d)) | ((g1 != 0) & (g1 < _EPS * d))
+
+
 def _straight_exit(d, x, y, s, c):
     """Vectorised straight exit: (ex, ey, side, odd) with side 0=W 1=E 2=S 3=N."""
     inf = np.inf
@@ -127,7 +134,7 @@ def _straight_exit(d, x, y, s, c):
     t = np.where(t < 0, 0.0, t)
     ex = np.clip(x + t * c, 0.0, d)
     ey = np.clip(y + t * s, 0.0, d)
-    odd = nbest > 1
+    odd = (nbest > 1) | _near_line(ex, d) | _near_line(ey, d)
     # along a grid line
     odd |= (c == 0) & ((x == 0.0) | (x == d))
     odd |= (s == 0) & ((y == 0.0) | (y == d))
@@ -154,8 +161,8 @@ def _arc_exit(d, r, x, y, hr, sh, ch, sigma):
         phS = -np.arccos(kS)
         phN = np.arccos(kN)
     for idx, (k, ph) in enumerate(((kW, phW), (kE, phE), (kS, phS), (kN, phN))):
-        inside = (k < 1) & (k > -1)
-        graze = (k == 1) | (k == -1)
+        graze = np.abs(np.abs(k) - 1) < _EPS  # (nearly) tangent: the reference simulator decides
+        inside = (k < 1) & (k > -1) & ~graze
         a = _mod2pi(sg * (ph - hr))
         A[idx] = np.where(inside & ~on[idx], a, np.inf)
         odd |= graze & ~on[idx]
@@ -265,6 +272,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         with np.errstate(invalid="ignore"):
             cex = np.clip(cx + sgf * r * np.sin(phi), 0.0, d)
             cey = np.clip(cy - sgf * r * np.cos(phi), 0.0, d)
+        aodd |= _near_line(cex, d) | _near_line(cey, d)
         cex = np.where(aside == 0, 0.0, np.where(aside == 1, d, cex))
         cey = np.where(aside == 2, 0.0, np.where(aside == 3, d, cey))
         # CS paths: exact command heading from the completion point
@@ -273,6 +281,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         wx = np.clip(cx + sgf * r * sc_, 0.0, d)
         wy = np.clip(cy - sgf * r * cc_, 0.0, d)
         sx, sy, sside, sodd = _straight_exit(d, wx, wy, sc_, cc_)
+        sodd |= _near_line(wx, d) | _near_line(wy, d)
         tx = np.where(cpath, cex, sx)
         ty = np.where(cpath, cey, sy)
         tside = np.where(cpath, aside, sside)

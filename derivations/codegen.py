@@ -1,5 +1,12 @@
 """Print the derived expressions as backend-neutral Python kernels and a formulas page.
 
+Per case the kernels cover: the existence, turned angle, exit and C inverse
+of each event; the turn end, CS level and level curves; every Theta family
+(implicit, explicit branches, parametric points); its Phi curve under every C
+exit it can bound (implicit, explicit branches, vertical component,
+parametric image) and the CS level along it.  ``KERNELS`` indexes them,
+``FAMILY_LABELS`` names the families in each case's own frame.
+
 Printing rules (one printer for every backend): functions become
 ``ops.sin`` etc., ``pi`` becomes ``ops.pi``, a rational constant becomes
 ``ops.rational(p, q)`` (integers stay exact Python ints), ``x**2`` becomes
@@ -15,7 +22,7 @@ import sympy as sp
 from sympy.printing.str import StrPrinter
 
 from . import model
-from .symmetry import CASES, lam, s, s1, tc, th, th1
+from .symmetry import _HEADING_RANGE, CASES, lam, s, s1, tc, th, th1
 from .model import d, r
 
 __all__ = ["HEADER", "generate_files", "kernel_source", "formulas_markdown"]
@@ -73,14 +80,19 @@ class OpsPrinter(StrPrinter):
 _PRINTER = OpsPrinter({"order": "none"})
 
 
-def _emit(name: str, args: str, exprs, doc: str) -> str:
+def _emit(name: str, args: str, exprs, doc: str, groups: int | None = None) -> str:
+    """One kernel function; ``groups``: return the flat results as a tuple of tuples of this size."""
     exprs = [sp.sympify(e) for e in exprs]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("x"), order="canonical")
     lines = [f"def {name}({args}):", f'    """{doc}"""']
     for sym, val in replacements:
         lines.append(f"    {sym} = {_PRINTER.doprint(val)}")
     body = [_PRINTER.doprint(e) for e in reduced]
-    if len(body) == 1 and "_exists_" in name:
+    if groups:
+        parts = ["(" + ", ".join(body[i:i + groups]) + ("," if groups == 1 else "") + ")"
+                 for i in range(0, len(body), groups)]
+        lines.append(f"    return ({', '.join(parts)}{',' if len(parts) == 1 else ''})")
+    elif len(body) == 1 and ("_exists_" in name or name.endswith("_branches") or "_level_on_" in name):
         lines.append(f"    return ({body[0]},)")
     elif len(body) == 1:
         lines.append(f"    return {body[0]}")
@@ -111,16 +123,25 @@ def _case_items(case):
         items.append((f"{n}_inverse_{A}", SIG_EXIT, case.inverse(X),
                       f"Entry (s, th) of the C path that leaves through side {A} at (s1, th1).",
                       ("inverse", A)))
-        for u0 in (0, d):
-            # name the entry end by its actual border coordinate s (0 or d)
-            tag = "0" if case.s_of_u(u0) == 0 else "d"
-            implicit, branches = case.corner_image(X, u0)
-            items.append((f"{n}_image_entry{tag}_{A}", SIG_EXIT, [implicit],
-                          f"Phi curve, implicit: zero iff the C exit (s1, th1) through {A} comes from "
-                          f"the entry corner s={tag}.", ("image", A, tag)))
-            items.append((f"{n}_image_entry{tag}_{A}_branches", "ops, d, r, tc, s1", branches,
-                          f"Phi curve branches: exit headings through {A} (rad) of C paths from that entry end.",
-                          ("image_branches", A, tag)))
+        for name in model.C_FAMILIES[X]:
+            implicit, branches, position = case.image_curve(name, X)
+            text = model.THETA_FAMILIES[name][2]
+            items.append((f"{n}_phi_{name}_{A}", SIG_EXIT, [implicit],
+                          f"Phi curve, implicit (zero on it): image under the C exit through {A} of "
+                          f"the Theta family '{name}' ({text}).", ("phi", A, name, "implicit")))
+            items.append((f"{n}_phi_{name}_{A}_branches", "ops, d, r, tc, s1", branches,
+                          f"Phi curve '{name}' through {A}, explicit: exit headings th1 = Phi(s1) (rad, "
+                          "up to multiples of 2 pi); tuple.", ("phi", A, name, "branches")))
+            if position is not None:
+                items.append((f"{n}_phi_{name}_{A}_position", "ops, d, r, tc", [position],
+                              f"Phi curve '{name}' through {A}: the exit position s1 of its vertical "
+                              "component (the circles pass through that point of the side).",
+                              ("phi", A, name, "position")))
+            par = case.family_parameter(name)
+            items.append((f"{n}_phi_{name}_{A}_param", f"ops, d, r, tc, {par}",
+                          [e for pair in case.image_parametric(name, X) for e in pair],
+                          f"Phi curve '{name}' through {A}, parametric: ((s1, th1), ...) = C exit of each "
+                          f"branch point of the family at parameter {par}.", ("phi", A, name, "param"), 2))
     items.append((f"{n}_turned_T", SIG, [case.turned("T")], "Angle turned (rad) when the turn completes.",
                   ("turned", "T")))
     items.append((f"{n}_turn_end", SIG, case.turn_end(),
@@ -134,13 +155,25 @@ def _case_items(case):
     items.append((f"{n}_level_curve_s", "ops, d, r, tc, lam, th", [s_curve],
                   "Entry position s on the level curve {level = lam} at heading th "
                   "(undefined if the command is parallel to the entry side).", ("level_curve_s",)))
-    for name in sorted(model.BOUNDARY_CURVES):
-        items.append((f"{n}_curve_{name}", SIG, [case.curve(name)],
-                      f"Theta curve '{name}' (implicit, zero on the curve): "
-                      f"{model.BOUNDARY_CURVES[name][1]} (canonical frame).", ("curve", name)))
-        items.append((f"{n}_curve_{name}_branches", "ops, d, r, tc, s", case.curve_branches(name),
-                      f"Theta curve '{name}': its two explicit branches th = Theta(s).",
-                      ("curve_branches", name)))
+    for name in sorted(model.THETA_FAMILIES):
+        kind, _, text = model.THETA_FAMILIES[name]
+        par = case.family_parameter(name)
+        items.append((f"{n}_theta_{name}", SIG, [case.family_implicit(name)],
+                      f"Theta family '{name}' (implicit, zero on it): {text} (canonical frame).",
+                      ("theta", name, "implicit")))
+        items.append((f"{n}_theta_{name}_points", f"ops, d, r, tc, {par}",
+                      [e for pair in case.family_points(name) for e in pair],
+                      f"Theta family '{name}', parametric: its points ((s, th), ...) at parameter {par}, "
+                      "one per branch.", ("theta", name, "points"), 2))
+        if kind == "curve":
+            items.append((f"{n}_theta_{name}_branches", "ops, d, r, tc, s", case.curve_branches(name),
+                          f"Theta family '{name}': its two explicit branches th = Theta(s).",
+                          ("theta", name, "branches")))
+    for name in model.CS_FAMILIES:
+        par = case.family_parameter(name)
+        items.append((f"{n}_level_on_{name}", f"ops, d, r, tc, {par}", case.level_on_family(name),
+                      f"CS level along the Theta family '{name}', one per branch point (parameter {par}); "
+                      "the CS image of the family is (level_to_exit(lam), theta_c).", ("level_on", name)))
     return items
 
 
@@ -185,8 +218,8 @@ def kernel_source() -> str:
     ]
     registry: dict = {}
     for case in CASES:
-        for fname, sig, exprs, doc, path in _case_items(case):
-            out.append(_emit(fname, sig, exprs, doc) + "\n\n")
+        for fname, sig, exprs, doc, path, *groups in _case_items(case):
+            out.append(_emit(fname, sig, exprs, doc, *groups) + "\n\n")
             node = registry.setdefault(case.name, {})
             for key in path[:-1]:
                 node = node.setdefault(key, {})
@@ -195,10 +228,29 @@ def kernel_source() -> str:
         out.append(_emit(fname, sig, exprs, doc) + "\n\n")
     out.append("#: case -> {kind -> function or {side -> function}}\n")
     out.append("KERNELS = " + _print_registry(registry, 0) + "\n\n")
+    out.append("#: case -> {Theta family (canonical name) -> what it is in the case's own frame}\n")
+    labels = {c.name: {name: _family_label(c, name) for name in sorted(model.THETA_FAMILIES)} for c in CASES}
+    out.append("FAMILY_LABELS = " + repr(dict(sorted(labels.items()))) + "\n\n")
     out.append("#: case -> {canonical event side -> actual side}\n")
     sides = {c.name: {X: c.side_of(X) for X in sorted(model.EVENTS)} for c in CASES}
     out.append("EVENT_SIDES = " + repr(dict(sorted(sides.items()))) + "\n")
     return "".join(out)
+
+
+def _family_label(case, name: str) -> str:
+    """Name of a Theta family in the actual frame of ``case`` (sides and ends as seen there)."""
+    kind, data, _ = model.THETA_FAMILIES[name]
+    if kind == "entry":
+        return "entry_s=" + ("0" if case.s_of_u(data) == 0 else "d")
+    if name in ("heading_0", "heading_pi"):
+        lo, hi = _HEADING_RANGE[case.side]
+        return "heading_lo" if sp.simplify(case.heading(data) - lo) == 0 else "heading_hi"
+    if kind == "heading":
+        return name
+    head, tail = name.rsplit("_", 1)
+    if head == "corner":
+        return "corner_" + "".join(sorted(case.side_of(c) for c in tail))
+    return f"{head}_{case.side_of(tail)}"
 
 
 def _print_registry(node, indent) -> str:
@@ -235,10 +287,31 @@ def formulas_markdown() -> str:
               f"position): $\\lambda = {L(model.level_canonical())}$\n\n")
     uu, pp = model.inverse_canonical(*sp.symbols("X Y psi", real=True))
     md.append(f"C inverse from exit point `(X, Y)` with heading `psi`: $u = {L(uu)}$, $ph = {L(pp)}$\n\n")
-    md.append("### Boundary curves of the pieces (Theta), implicit `g(u, ph) = 0`\n\n")
-    for name in sorted(model.BOUNDARY_CURVES):
-        g, text = model.BOUNDARY_CURVES[name]
-        md.append(f"- `{name}`: {text}: ${L(g)} = 0$\n")
+    md.append("### Theta families: the curves that can bound a piece's domain\n\n"
+              "Each family is a curve in the entry plane `(u, ph)`.  Apart from `turn_on_*` every family is a "
+              "condition on the turn circle alone, `G(c_x, c_y) = 0` with centre "
+              "`(c_x, c_y) = (u - r sin ph, r cos ph)`; the centre does not change along a C path, so the "
+              "family's image under any C exit `(X, Y, psi)` is `G(X - r sin psi, Y + r cos psi) = 0` "
+              "(the Phi curve; linear in `sin psi`, `cos psi`, hence two explicit branches "
+              "`psi = atan2(A, B) +- acos(-C / sqrt(A^2 + B^2))`).  The image of `turn_on_X` under the exit "
+              "through X is `psi = tcc` (where the turn ends as the path first reaches X, the part that can bound a piece).  Parametrically, the image of a family with points `(u, Theta(u))` "
+              "(or `(u0, ph)` on an entry end) is `(p(u, Theta(u)), a(u, Theta(u)))` with `p, a` the exit "
+              "formulas above.\n\n"
+              "| family | defining equation | circle condition G | image under a C exit at (X, Y, psi) |\n"
+              "|---|---|---|---|\n")
+    X_, Y_, psi_ = sp.symbols("X Y psi", real=True)
+    for name in sorted(model.THETA_FAMILIES):
+        kind, data, text = model.THETA_FAMILIES[name]
+        eq = {"entry": lambda: sp.Symbol("u") - data, "heading": lambda: sp.Symbol("ph") - data,
+              "curve": lambda: data}[kind]()
+        G = model.CENTRE_FORMS.get(name, (None,))[0]
+        md.append(f"| `{name}`: {text} | ${L(eq)} = 0$ | {'$' + L(G) + ' = 0$' if G is not None else '-'} | "
+                  f"${L(model.image_form(name, X_, Y_, psi_))} = 0$ |\n")
+    md.append("\nFamilies bounding each C piece (canonical exit side): "
+              + "; ".join(f"{X}: {', '.join(f'`{n}`' for n in model.C_FAMILIES[X])}" for X in sorted(model.C_FAMILIES))
+              + ".  CS pieces: " + ", ".join(f"`{n}`" for n in model.CS_FAMILIES)
+              + ", and the straight part through a corner of the exit side.  A vertical Phi component "
+              "`s' = const` appears where a family's circles pass through a point of the exit side.\n")
     md.append("\n## All cases, by symmetry\n\n")
     for case in CASES:
         md.append(f"### Case {case.name} (entry {case.side}, turn {'left' if case.turn == 'L' else 'right'})\n\n")
@@ -253,7 +326,18 @@ def formulas_markdown() -> str:
         xt, yt = case.turn_end()
         md.append(f"- turn end (CS pieces): $({L(xt)},\\ {L(yt)})$; level $\\lambda = {L(case.level())}$\n")
         thc, sc = case.level_curves()
-        md.append(f"  - level curve: $th = {L(thc)}$\n\n")
+        md.append(f"  - level curve: $th = {L(thc)}$\n")
+        md.append("- Phi curves (images of the Theta families under each C exit), implicit in `(s1, th1)`, "
+                  "families named in this case's frame:\n")
+        for X in sorted(model.EVENTS):
+            A = case.side_of(X)
+            parts = []
+            for name in model.C_FAMILIES[X]:
+                implicit, _, position = case.image_curve(name, X)
+                extra = f" (vertical component $s_1 = {L(position)}$)" if position is not None else ""
+                parts.append(f"`{_family_label(case, name)}` ${L(implicit)} = 0${extra}")
+            md.append(f"  - exit {A}: " + "; ".join(parts) + "\n")
+        md.append("\n")
     return "".join(md)
 
 
@@ -261,6 +345,7 @@ def generate_files() -> dict[str, str]:
     """Relative path -> content of every generated file (sorted, byte-stable)."""
     if sp.__version__ != SYMPY_VERSION:
         raise RuntimeError(f"derivations are pinned to sympy {SYMPY_VERSION}, found {sp.__version__}")
+    model.check_centre_forms()
     init = HEADER + '"""Generated closed-form kernels; see derivations/ and derivations/FORMULAS.md."""\n'
     return {
         "vfexact/_generated/__init__.py": init,

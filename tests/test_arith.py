@@ -136,3 +136,19 @@ def test_generated_kernels_use_no_float_literals():
         toks = list(tokenize.generate_tokens(io.StringIO(fh.read()).readline))
     numbers = [t.string for t in toks if t.type == tokenize.NUMBER]
     assert numbers and all(n.isdigit() for n in numbers), sorted(set(n for n in numbers if not n.isdigit()))
+
+
+@pytest.mark.parametrize("ops", RIGOROUS, ids=lambda o: o.name)
+def test_domain_edges_give_finite_sound_enclosures(ops):
+    """An argument enclosure that reaches past the domain edge (a tangency: sqrt(r^2 - x^2)
+    with x = r, asin(x / r) with x = r) still gives a finite enclosure of the true value."""
+    with ops.scope():
+        third = ops.rational(1, 3)
+        one = third * 3  # encloses 1, reaching past it
+        zero = one - 1  # encloses 0, reaching below it
+        got = {"sqrt": ops.sqrt(zero), "asin": ops.asin(one), "acos": ops.acos(one), "asin-": ops.asin(-one)}
+    with mp.workprec(300):
+        ref = {"sqrt": mp.mpf(0), "asin": mp.pi / 2, "acos": mp.mpf(0), "asin-": -mp.pi / 2}
+        for k, v in ref.items():
+            lo, hi = ops.bounds(got[k])
+            assert lo <= v <= hi and hi - lo < mp.mpf(10) ** -12, (k, lo, hi)

@@ -62,6 +62,32 @@ def test_formulas_page_is_generated_from_the_same_expressions(regenerated):
     text = open(os.path.join(ROOT, "derivations/FORMULAS.md"), encoding="utf-8").read()
     assert text == open(os.path.join(regenerated, "derivations/FORMULAS.md"), encoding="utf-8").read()
     assert sp.latex(model.level_canonical()) in text
+    X, Y, psi = sp.symbols("X Y psi", real=True)
+    for name in model.THETA_FAMILIES:  # the closed-form image of every Theta family is on the page
+        assert sp.latex(model.image_form(name, X, Y, psi)) in text, name
+
+
+def test_centre_forms_match_the_theta_families():
+    """Each Theta family's circle condition reproduces its defining equation (symbolic)."""
+    from derivations import model
+
+    model.check_centre_forms()
+    assert set(model.CENTRE_FORMS) | {f"turn_on_{X}" for X in "ENSW"} == set(model.THETA_FAMILIES)
+
+
+@pytest.mark.parametrize("name", ["SL", "ER"])
+def test_phi_curves_check_numerically(name):
+    from derivations.symmetry import CASES, check_phi_case
+
+    assert check_phi_case(next(c for c in CASES if c.name == name), trials=1, seed=5) > 30
+
+
+@pytest.mark.slow
+def test_phi_curves_all_cases_check_numerically():
+    from derivations.symmetry import CASES, check_phi_case
+
+    for case in CASES:
+        assert check_phi_case(case, trials=4, seed=6) > 150
 
 
 @pytest.mark.parametrize("name", ["SL", "WR"])

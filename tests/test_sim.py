@@ -167,7 +167,9 @@ def _single_cell_cases():
     # There y = 5 + √3 - 2 cos 150° = 5 + 2√3 ≈ 8.46 (the highest point so far,
     # < 10); x <= -1 + 2 = 1.  Exit W, heading 150° (turn not complete).
     cases.append(
-        ("L_back_west", 200, 2, 0, 5, 30, "L", 1, Side.W, 0, 5 + 2 * SQ3, rad(150), None,
+        # (a chord back through the entry line reflects the heading in that line:
+        # 180 - 30 = 150 degrees, exactly, since the entry heading is exact)
+        ("L_back_west", 200, 2, 0, 5, 30, "L", 1, Side.W, 0, 5 + 2 * SQ3, rad(150), Fraction(150),
          (-1, 5 + SQ3), None)
     )
 
@@ -177,7 +179,8 @@ def _single_cell_cases():
     # turning 2·5° = 10° < 95°, chord 2·20·sin 5° ≈ 3.49, so exit S at
     # (1 + 40 sin 5°, 0) with heading -5°; the arc rises only to 20(1 - cos 5°) ≈ 0.08.
     cases.append(
-        ("R_back_south", 270, 20, 1, 0, 5, "R", -1, Side.S, 1 + 40 * sind(5), 0, rad(-5), None,
+        # (reflected in the south line: -5 = 355 degrees, exactly)
+        ("R_back_south", 270, 20, 1, 0, 5, "R", -1, Side.S, 1 + 40 * sind(5), 0, rad(-5), Fraction(355),
          (1 + 20 * sind(5), -20 * cosd(5)), None)
     )
     return cases

@@ -25,6 +25,19 @@ Conventions
   180 degrees exactly.  Headings of turn-only exits (L, R) are backend values
   in radians.
 
+Pieces, Theta and Phi curves
+----------------------------
+:meth:`CellMap.pieces` lists the pieces of an entry side: one per path type
+and exit side.  Each :class:`Piece` carries the curves its domain can end on
+(``boundary``, the Theta curves: entry-side ends, heading limits, the tie
+line, tangencies, corner passages, the turn completing on a border) and,
+pairwise, their images under the piece's map (``image_boundary``, the Phi
+curves), each as an implicit equation, explicit branches where they exist,
+and a closed-form parametrisation (:class:`Curve`).  :meth:`Piece.exit`
+evaluates the piece's own formula (its continuous extension to the closure),
+:meth:`Piece.inverse` inverts C pieces, and the level functions describe the
+preimages of CS exits.
+
 Decisions
 ---------
 Every comparison that selects a piece goes through the backend: on rigorous
@@ -129,30 +142,72 @@ class Undecided:
 
 @dataclass(frozen=True)
 class Curve:
-    """A boundary curve in the (s, theta) plane of a directed border.
+    """A boundary curve in the ``(s, theta)`` plane of a directed border (metres, radians).
 
-    ``implicit(ops, s, theta)`` is zero exactly on the curve (radians,
-    metres); ``branches(ops, s)``, when given, returns explicit headings
-    ``theta = Theta(s)`` (radians, possibly not in the side's range: only the
-    part inside the range is relevant).  ``name`` says what happens on it.
+    Fields (all evaluators take the backend ``ops`` first and return backend values):
+
+    ``name``
+        What happens on the curve, in the entry side's own frame (e.g.
+        ``"tangent_N"``: the turn circle touches the north side;
+        ``"image of tangent_N"`` for its Phi curve).
+    ``implicit(ops, s, theta)``
+        Zero on the curve.  For a Phi curve it may also vanish on companion
+        curves (it is the condition on the turn circle; see
+        ``derivations/FORMULAS.md``), so it describes a superset.
+    ``branches(ops, s)``
+        Optional explicit form: the tuple of headings ``theta = Theta(s)``
+        (or ``theta' = Phi(s')``) on the curve, up to multiples of 2 pi and
+        possibly outside the side's heading range (only the part inside is
+        relevant).  Where a branch does not exist the float backend returns
+        a clipped value that is not on the curve (test it with ``implicit``)
+        and the rigorous backends an unbounded enclosure.
+    ``parametric(ops, t)``
+        Optional closed-form parametrisation: a tuple of ``(s, theta)``
+        points, one per branch.  For a Theta (domain) curve they are its
+        points; for a Phi (image) curve they are the forward images of the
+        points of the source Theta curve at the same parameter ``t``, so
+        ``image.parametric(ops, t)[i]`` is the image of
+        ``source.parametric(ops, t)[i]`` (same caveat where a branch does
+        not exist).
+    ``parameter``
+        What ``t`` is: ``"s"`` (entry position, metres) or ``"theta"``
+        (entry heading, radians; on an end ``s = 0`` or ``s = d`` of the
+        entry side).
+    ``position(ops)``
+        Optional: the position ``s`` of a vertical component ``s = const``
+        (a Phi curve whose circles pass through a point of the exit side).
+    ``family``
+        The canonical Theta family (``derivations.model.THETA_FAMILIES``) the
+        curve is, or is the image of; ``None`` for curves outside that list.
     """
 
     name: str
     implicit: Callable[..., Any]
     branches: Callable[..., Any] | None = None
+    parametric: Callable[..., Any] | None = None
+    parameter: str = "s"
+    position: Callable[..., Any] | None = None
+    family: str | None = None
 
 
 @dataclass(frozen=True)
 class Piece:
     """A piece of an entry side's forward map (see :meth:`CellMap.pieces`).
 
-    ``boundary`` lists the curves on which the piece's domain can end (its
-    Theta curves, plus the entry side's ends ``s = 0``, ``s = d`` and the
-    turn-direction lines, which are constant headings); ``image_boundary``
-    the curves in exit coordinates bounding its image (Phi curves; for a CS
-    piece the image is a segment of positions at the exact heading
-    ``theta_c``).  A piece may be empty for a particular cell: the list is
-    of every piece the command allows, not only non-empty ones.
+    ``boundary`` lists every curve on which the piece's domain can end (its
+    Theta curves: the entry side's ends ``s = 0``, ``s = d``, the heading
+    range limits, the tie line, tangencies, corner passages, the turn
+    completing on a border; for CS pieces also the no-turn line and the
+    straight part through a corner of the exit side), each a superset of
+    the part that actually bounds the domain.  ``image_boundary[i]`` is the
+    image of ``boundary[i]`` under the piece's forward map (its Phi curve):
+    the boundary of the piece's image lies in their union.  For a C piece
+    these are curves in the exit plane ``(s', theta')`` in the next cell's
+    conventions (vertical components ``s' = const`` through ``position``);
+    for a CS piece the image is a set of positions on the line
+    ``theta' = theta_c`` and each image curve is a segment of that line.
+    A piece may be empty for a particular cell: the list is of every piece
+    the command allows, not only non-empty ones.
     """
 
     key: PieceKey
@@ -167,6 +222,27 @@ class Piece:
         """
         with ops.scope():
             return self.cell._piece_condition(self.key, ops, ops.value(s), ops.value(theta))
+
+    def exit(self, s, theta, ops: Ops = INTERVAL):
+        """This piece's closed-form exit ``(s', theta')`` of the entry ``(s, theta)`` (metres, radians).
+
+        The piece's own formula, evaluated whether or not ``(s, theta)`` lies
+        in the piece: on the closure of the domain it is the continuous
+        extension of :meth:`CellMap.forward`, which is what maps
+        :attr:`boundary` onto :attr:`image_boundary`.  ``theta'`` is radians
+        for C pieces and the exact command (``Fraction`` degrees, next cell's
+        range) for CS pieces.  Vectorised on the float backend.
+        """
+        c, key = self.cell, self.key
+        if key.kind == "S":
+            raise InputError(f"{key} is a straight piece: use CellMap.forward")
+        case = _case(key.entry, key.turn)
+        with ops.scope():
+            sv, thv = ops.value(s), ops.value(theta)
+            if key.kind == "C":
+                return _k.KERNELS[case]["exit"][key.exit.value](ops, *c._params(ops, key.entry, key.turn), sv, thv)
+            x, y = _k.KERNELS[case]["turn_end"](ops, *c._params(ops, key.entry, key.turn), sv, thv)
+            return c._ray_exit(ops, key.exit, x, y), c.exit_heading_exact(key.exit)
 
     # -- preimage primitives ------------------------------------------------
     def inverse(self, s1, theta1, ops: Ops = INTERVAL):
@@ -513,7 +589,7 @@ class CellMap:
                 out.append(Piece(key, self, self._c_boundary(case, A), self._c_image_boundary(case, A)))
             for B in self.ray_sides:
                 key = PieceKey(side, turn, "CS", B)
-                out.append(Piece(key, self, self._cs_boundary(case, B)))
+                out.append(Piece(key, self, self._cs_boundary(case, B), self._cs_image_boundary(case, B)))
         lo, hi = HEADING_RANGE_DEG[side]
         if lo < normalise_on_side(side, self.theta_c) < hi:
             for B in self.ray_sides:
@@ -521,66 +597,103 @@ class CellMap:
                     out.append(Piece(PieceKey(side, "S", "S", B), self))
         return out
 
-    def _curve(self, case: str, name: str, label: str) -> Curve:
-        K = _k.KERNELS[case]
+    def _family_curve(self, case: str, name: str) -> Curve:
+        """Theta family ``name`` of ``case`` as a domain :class:`Curve`."""
+        T = _k.KERNELS[case]["theta"][name]
         side, turn = _SIDE[case[0]], case[1]
-        imp = K["curve"][name]
-        br = K["curve_branches"][name]
+        par = self._params
+
+        def fix(f):
+            return None if f is None else (lambda ops, *a: f(ops, *par(ops, side, turn), *a))
+
         return Curve(
-            label,
-            lambda ops, s, th, f=imp: f(ops, *self._params(ops, side, turn), s, th),
-            lambda ops, s, f=br: f(ops, *self._params(ops, side, turn), s),
+            _k.FAMILY_LABELS[case][name],
+            fix(T["implicit"]),
+            fix(T.get("branches")),
+            fix(T["points"]),
+            "theta" if name.startswith("entry_") else "s",
+            family=name,
         )
 
-    def _label(self, case: str, name: str) -> str:
-        sides = _k.EVENT_SIDES[case]
-        head, tail = name.rsplit("_", 1)
-        if head == "corner":
-            return "corner_" + "".join(sorted(sides[c] for c in tail))
-        return f"{head}_{sides[tail]}"
-
     def _c_boundary(self, case: str, A: str) -> tuple[Curve, ...]:
-        inv = {v: k for k, v in _k.EVENT_SIDES[case].items()}
-        X = inv[A]
-        names = [f"turn_on_{X}"]
-        if X != "S":
-            names.append(f"tangent_{X}")
-        names += [c for c in ("corner_NE", "corner_NW", "corner_SW") if X in c.split("_")[1]]
-        return tuple(self._curve(case, n, self._label(case, n)) for n in names)
-
-    def _cs_boundary(self, case: str, B: Side) -> tuple[Curve, ...]:
-        curves = [self._curve(case, f"turn_on_{X}", self._label(case, f"turn_on_{X}")) for X in _CANONICAL_EVENTS]
-        side, turn = _SIDE[case[0]], case[1]
-        level = _k.KERNELS[case]["level"]
-        for corner in _corners_of(B):
-            cx, cy = corner
-
-            def g(ops, s, th, cx=cx, cy=cy):
-                lam = level(ops, *self._params(ops, side, turn), s, th)
-                return lam - _k.point_level(ops, self._tc_ray(ops), ops.value(self.d) * cx, ops.value(self.d) * cy)
-
-            curves.append(Curve(f"straight part through the corner ({cx}d, {cy}d)", g))
-        return tuple(curves)
+        return tuple(self._family_curve(case, name) for name in sorted(_k.KERNELS[case]["phi"][A]))
 
     def _c_image_boundary(self, case: str, A: str) -> tuple[Curve, ...]:
-        K = _k.KERNELS[case]
         side, turn = _SIDE[case[0]], case[1]
         out = []
-        for tag in ("0", "d"):
-            imp = K["image"][A][tag]
-            br = K["image_branches"][A][tag]
+        for name in sorted(_k.KERNELS[case]["phi"][A]):
+            F = _k.KERNELS[case]["phi"][A][name]
+
+            def fix(f):
+                return None if f is None else (lambda ops, *a, f=f: f(ops, *self._params(ops, side, turn), *a))
+
             out.append(
                 Curve(
-                    f"exits of C paths from the entry corner s={tag}",
-                    lambda ops, s1, th1, f=imp: f(ops, *self._params(ops, side, turn), s1, th1),
-                    lambda ops, s1, f=br: f(ops, *self._params(ops, side, turn), s1),
+                    "image of " + _k.FAMILY_LABELS[case][name],
+                    fix(F["implicit"]),
+                    fix(F["branches"]),
+                    fix(F["param"]),
+                    "theta" if name.startswith("entry_") else "s",
+                    fix(F.get("position")),
+                    family=name,
                 )
             )
-        exit_side = _SIDE[A]
-        tc_next = normalise_on_side(exit_side.opposite, self.theta_c)
-        out.append(Curve("turn completes on the border: heading theta_c",
-                         lambda ops, s1, th1, t=tc_next: th1 - ops.radians(t)))
         return tuple(out)
+
+    def _cs_boundary(self, case: str, B: Side) -> tuple[Curve, ...]:
+        curves = [self._family_curve(case, name) for name in sorted(_k.KERNELS[case]["level_on"])]
+        side, turn = _SIDE[case[0]], case[1]
+        K = _k.KERNELS[case]
+        for lam_c, label in self._ray_corner_levels(B):
+
+            def g(ops, s, th, lam_c=lam_c):
+                return K["level"](ops, *self._params(ops, side, turn), s, th) - lam_c(ops)
+
+            def pts(ops, s, lam_c=lam_c):
+                return ((s, K["level_curve_th"](ops, *self._params(ops, side, turn), lam_c(ops), s)),)
+
+            curves.append(Curve(label, g, None, pts, "s"))
+        return tuple(curves)
+
+    def _cs_image_boundary(self, case: str, B: Side) -> tuple[Curve, ...]:
+        side, turn = _SIDE[case[0]], case[1]
+        K = _k.KERNELS[case]
+        to_exit = getattr(_k, f"level_to_exit_{B.value}")
+        tc_next = self.exit_heading_exact(B)
+
+        def on_line(ops, s1, th1):
+            return th1 - ops.radians(tc_next)
+
+        out = []
+        for name in sorted(K["level_on"]):
+
+            def par(ops, t, f=K["level_on"][name]):
+                d, tc = ops.value(self.d), self._tc_ray(ops)
+                return tuple((to_exit(ops, d, tc, lam), ops.radians(tc_next)) for lam in f(ops, *self._params(ops, side, turn), t))
+
+            out.append(Curve("image of " + _k.FAMILY_LABELS[case][name], on_line, None, par,
+                             "theta" if name.startswith("entry_") else "s", family=name))
+        for (cx, cy), (lam_c, label) in zip(_corners_of(B), self._ray_corner_levels(B)):
+            pos = cx if B.horizontal else cy
+
+            def par(ops, t, lam_c=lam_c):
+                d, tc = ops.value(self.d), self._tc_ray(ops)
+                return ((to_exit(ops, d, tc, lam_c(ops)), ops.radians(tc_next)),)
+
+            out.append(Curve("image of " + label, on_line, None, par, "s",
+                             lambda ops, pos=pos: ops.value(self.d) * pos))
+        return tuple(out)
+
+    def _ray_corner_levels(self, B: Side):
+        """(level of the line of direction theta_c through each corner of side B, label)."""
+        out = []
+        for cx, cy in _corners_of(B):
+            def lam_c(ops, cx=cx, cy=cy):
+                d = ops.value(self.d)
+                return _k.point_level(ops, self._tc_ray(ops), d * cx, d * cy)
+
+            out.append((lam_c, f"straight part through the corner ({cx}d, {cy}d)"))
+        return out
 
 
 def _corners_of(side: Side):
@@ -608,5 +721,5 @@ def _winner(ops, conds: dict):
     """The key whose condition is certainly true (scalar use), or None."""
     for key in sorted(conds, key=lambda k: getattr(k, "value", k)):
         if _yes(ops, conds[key]):
-            return key if isinstance(key, Side) else key
+            return key
     return None

@@ -52,7 +52,7 @@ from fractions import Fraction
 from typing import Any, Iterator, Sequence
 
 from .errors import InputError
-from .geometry import Side
+from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario, Tie
 
 __all__ = [
@@ -325,6 +325,7 @@ def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
     pi = ops.pi
     sols: list[tuple[Any, Side]] = []
     grazes: list[tuple[Any, Side]] = []
+    chord_exact = None
     on = _on_lines(ops, x, y, d)
     for side in (Side.W, Side.E, Side.S, Side.N):
         if side in on:
@@ -343,6 +344,8 @@ def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
                 continue
             # moving inward: the circle comes back to this line (tangent-chord angle)
             sols.append((_chord_angle(ops, side, sh, ch, sigma), side))
+            if h.exact is not None:
+                chord_exact = (side, _chord_angle_deg(side, h.exact, sigma))
             continue
         if side is Side.E:
             k = sigma * (d - cx) / r
@@ -375,10 +378,23 @@ def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
         else:
             sols.append((alpha, side))
     if not sols:
-        return None, (), grazes, (cx, cy)
+        return None, (), grazes, (cx, cy), None
     amin = min(a for a, _ in sols)
     sides = tuple(sd for a, sd in sols if a == amin)
-    return amin, sides, grazes, (cx, cy)
+    if chord_exact is not None and sides != (chord_exact[0],):
+        chord_exact = None
+    return amin, sides, grazes, (cx, cy), chord_exact
+
+
+def _chord_angle_deg(side: Side, theta: Fraction, sigma: int) -> Fraction:
+    """Exact turned angle (degrees) of the chord back to ``side`` from an exact heading on it.
+
+    The exit heading is the entry heading reflected in the side line, so an
+    exact heading stays exact (see :func:`_chord_angle`).
+    """
+    low, _ = HEADING_RANGE_DEG[side]
+    u = (theta - low) % 360  # in (0, 180): the heading points into the cell
+    return 2 * (180 - u) if sigma > 0 else 2 * u
 
 
 def _chord_angle(ops, side: Side, sh, ch, sigma: int):
@@ -411,12 +427,20 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
     if sigma == 0:
         t, ex, ey, sides, touches, events, vel = _straight(ops, d, x, y, h)
         return _Step("S", 0, ex, ey, h, sides, vel, 0, None, ops.zero, None, touches, events)
-    alpha, sides, grazes, center = _arc_exit(ops, d, r, x, y, h, sigma)
+    alpha, sides, grazes, center, chord_exact = _arc_exit(ops, d, r, x, y, h, sigma)
     cx, cy = center
     events: list[str] = []
     touches: list[Side] = []
     c_path = alpha is not None and alpha < amount
-    if alpha is not None and abs(alpha - amount) <= ops.eps * (1 + amount):
+    exact_exit = None
+    if chord_exact is not None:
+        # back through the entry line from an exact heading: decided exactly
+        e = (theta_c - h.exact) % 360
+        e_deg = 360 - e if sigma < 0 else e  # turn amount in degrees (180 for a tie)
+        c_path = chord_exact[1] < e_deg
+        if c_path:
+            exact_exit = (h.exact + sigma * chord_exact[1]) % 360
+    elif alpha is not None and abs(alpha - amount) <= ops.eps * (1 + amount):
         # The turn ends (nearly) exactly on the border.  float64 cannot tell:
         # repeat the run in high precision.  There, equality within eps is
         # taken as exact: the turn completes on the border and the heading is
@@ -437,9 +461,15 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
         all_sides = _on_lines(ops, ex, ey, d)
         if len(all_sides) > 1:
             events.append("vertex")
-        # an immediate exit (no turn at all) keeps an exact heading exact
-        eh = h if (alpha == 0 and h.exact is not None) else _Heading(None, ops.mod2pi(phi))
-        vel = _sincos(ops, eh)[::-1] if eh is h else (ops.cos(phi), ops.sin(phi))
+        # an immediate exit (no turn at all) keeps an exact heading exact, and so
+        # does a chord back through the entry line (the heading is reflected)
+        if alpha == 0 and h.exact is not None:
+            eh = h
+        elif exact_exit is not None:
+            eh = _exact_heading(ops, exact_exit)
+        else:
+            eh = _Heading(None, ops.mod2pi(phi))
+        vel = _sincos(ops, eh)[::-1] if eh.exact is not None else (ops.cos(phi), ops.sin(phi))
         return _Step(
             "L" if sigma > 0 else "R", sigma, ex, ey, eh, all_sides, vel, sigma,
             (cx, cy), alpha, None, tuple(touches), tuple(events),

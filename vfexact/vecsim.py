@@ -57,10 +57,16 @@ class _Tables:
     cmd_cos: np.ndarray
     cmd_int: np.ndarray  # (K,) int64: command in degrees times den, exactly
     den: int  # common denominator of the commands (degrees)
+    refl_v: np.ndarray  # (K,) index of 180 - heading
+    refl_h: np.ndarray  # (K,) index of -heading
 
 
 def _tables(sc: Scenario) -> _Tables:
-    cmds = sorted({sc.heading(i, j) for (i, j) in sc.free_cells()})
+    # The exact headings a trajectory can carry: the commands (after a completed
+    # turn) and their reflections in the grid lines (a chord back through the
+    # entry side reflects an exact heading exactly): theta, -theta, 180 -/+ theta.
+    commands = {sc.heading(i, j) for (i, j) in sc.free_cells()}
+    cmds = sorted({(sgn * q + off) % 360 for q in commands for sgn in (1, -1) for off in (0, 180)})
     index = {q: k for k, q in enumerate(cmds)}
     nx, ny = sc.nx, sc.ny
     kind = np.full((nx + 2, ny + 2), _K_OUT, dtype=np.int8)
@@ -88,7 +94,9 @@ def _tables(sc: Scenario) -> _Tables:
     if 720 * den >= 2**53:
         raise ValueError("commanded headings have too many decimal places for the vectorised engine")
     cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64)
-    return _Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den)
+    refl_v = np.array([index[(180 - q) % 360] for q in cmds], dtype=np.int64)  # in a vertical line
+    refl_h = np.array([index[(-q) % 360] for q in cmds], dtype=np.int64)  # in a horizontal line
+    return _Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
 
 
 class _Rows:
@@ -134,7 +142,8 @@ def _straight_exit(d, x, y, s, c):
     t = np.where(t < 0, 0.0, t)
     ex = np.clip(x + t * c, 0.0, d)
     ey = np.clip(y + t * s, 0.0, d)
-    odd = (nbest > 1) | _near_line(ex, d) | _near_line(ey, d)
+    # the coordinate along the exit side, within eps of a corner: the reference decides
+    odd = (nbest > 1) | np.where(side <= 1, _near_line(ey, d), _near_line(ex, d))
     # along a grid line
     odd |= (c == 0) & ((x == 0.0) | (x == d))
     odd |= (s == 0) & ((y == 0.0) | (y == d))
@@ -267,12 +276,32 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         am = amount[tu]
         cpath = alpha < am
         sgf = sg.astype(np.float64)
+        # A chord back through the entry line from an exact heading is decided
+        # exactly (as in sim._cell_step): turned angle 2(180 - u) left, 2u right,
+        # with u the heading from the side's low end; the exit heading is the
+        # entry heading reflected in the line.
+        lx_t, ly_t = rows.lx[tu], rows.ly[tu]
+        on_aside = np.where(aside == 0, lx_t == 0.0, np.where(aside == 1, lx_t == d,
+                            np.where(aside == 2, ly_t == 0.0, ly_t == d)))
+        chord = rows.ex[tu] & on_aside & np.isfinite(alpha)
+        chord_hk = np.zeros(len(sg), dtype=np.int64)
+        if chord.any():
+            full = 360 * tb.den
+            h_int = tb.cmd_int[rows.hk[tu]]
+            low = np.array([-90, 90, 0, 180])[aside] * tb.den
+            u = (h_int - low) % full
+            a_int = np.where(sg > 0, 2 * (180 * tb.den - u), 2 * u)
+            kc0 = tb.cmd[rows.ci[tu] + 1, rows.cj[tu] + 1]
+            e = (tb.cmd_int[kc0] - h_int) % full
+            amt_int = np.where(sg > 0, e, full - e)  # 180 degrees for a tie either way
+            cpath = np.where(chord, a_int < amt_int, cpath)
+            chord_hk = np.where(aside <= 1, tb.refl_v[rows.hk[tu]], tb.refl_h[rows.hk[tu]])
         # C paths
         phi = rows.hr[tu] + sgf * alpha
         with np.errstate(invalid="ignore"):
             cex = np.clip(cx + sgf * r * np.sin(phi), 0.0, d)
             cey = np.clip(cy - sgf * r * np.cos(phi), 0.0, d)
-        aodd |= _near_line(cex, d) | _near_line(cey, d)
+        aodd |= np.where(aside <= 1, _near_line(cey, d), _near_line(cex, d))
         cex = np.where(aside == 0, 0.0, np.where(aside == 1, d, cex))
         cey = np.where(aside == 2, 0.0, np.where(aside == 3, d, cey))
         # CS paths: exact command heading from the completion point
@@ -287,13 +316,14 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         tside = np.where(cpath, aside, sside)
         todd = np.where(cpath, aodd, sodd | aodd)
         # a turn that ends (nearly) on the border: the reference simulator decides
-        todd |= np.abs(alpha - am) <= _EPS * (1 + am)
+        todd |= (np.abs(alpha - am) <= _EPS * (1 + am)) & ~chord
         new_x[tu], new_y[tu], new_side[tu] = tx, ty, tside
         odd[tu] |= todd
         ex_new = ~cpath
-        sub_ex = ex_new
-        sub_hk = np.where(ex_new, kc, new_hk[tu])
-        sub_hr = np.where(ex_new, tb.cmd_rad[kc], _mod2pi(phi))
+        chord_c = chord & cpath
+        sub_ex = ex_new | chord_c
+        sub_hk = np.where(ex_new, kc, np.where(chord_c, chord_hk, new_hk[tu]))
+        sub_hr = np.where(ex_new, tb.cmd_rad[kc], np.where(chord_c, tb.cmd_rad[chord_hk], _mod2pi(phi)))
         new_ex[tu], new_hk[tu], new_hr[tu] = sub_ex, sub_hk, sub_hr
     # snap onto the exit line; a corner after snapping is a vertex: not handled here
     new_x = np.where(new_side == 0, 0.0, np.where(new_side == 1, d, new_x))

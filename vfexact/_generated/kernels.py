@@ -31,14 +31,14 @@ def WL_inverse_S(ops, d, r, tc, s1, th1):
     return (-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), -ops.pi/2 + ops.acos(x0/r))
 
 
-def WL_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def WL_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) - x0*s1*ops.sin(th1) - x0*d*ops.cos(th1)
 
 
-def WL_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def WL_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(d)
     x1 = 4*ops.sqr(r)
     x2 = ops.sqr(s1)
@@ -49,16 +49,203 @@ def WL_image_entryd_S_branches(ops, d, r, tc, s1):
     return (x4 + x6, x6 - x4)
 
 
-def WL_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def WL_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.cos(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th), 3*ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
 
 
-def WL_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    x1 = 3*ops.pi/2 + ops.atan2(0, 2*s1*r)
-    return (x0 + x1, x1 - x0)
+def WL_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def WL_phi_entry_d_S_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WL_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((-ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th), 3*ops.pi/2 + ops.asin(x1)),)
+
+
+def WL_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r - r*ops.sin(th1)
+
+
+def WL_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def WL_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), 3*ops.pi/2 + ops.asin(s/r)),)
+
+
+def WL_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r - r*ops.sin(th1)
+
+
+def WL_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def WL_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((-r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), 3*ops.pi/2 + ops.asin(s/r)),)
+
+
+def WL_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def WL_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/r + ops.sin(tc))
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def WL_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s - r*ops.cos(tc)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(tc), 3*ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - r*ops.cos(th1)
+
+
+def WL_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (2*ops.pi, 0)
+
+
+def WL_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = 2*ops.pi
+    return ((x0, x1), (-x0, x1))
+
+
+def WL_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def WL_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def WL_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + s
+    x3 = r - d
+    x4 = 3*ops.pi/2
+    x5 = (1/(r))
+    x6 = s - x1
+    return ((-x3 - ops.sqrt(x0 - ops.sqr(x2)), x4 + ops.asin(x2*x5)), (-x3 - ops.sqrt(x0 - ops.sqr(x6)), x4 + ops.asin(x5*x6)))
+
+
+def WL_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d + r*ops.cos(th1)
+
+
+def WL_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0 + 2*ops.pi, -x0 + 2*ops.pi)
+
+
+def WL_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x4 = 3*ops.pi/2 + ops.asin(x1/r)
+    return ((-x2 - x3, x4), (x3 - x2, x4))
+
+
+def WL_phi_corner_NE_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def WL_phi_corner_NE_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def WL_phi_corner_NE_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WL_phi_corner_NE_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = s + r*ops.sin(x9)
+    x11 = 3*ops.pi/2
+    x12 = (1/(r))
+    x13 = x8 - x5
+    x14 = -x2 - r*ops.sin(x13)
+    return ((-ops.sqrt(x7 - ops.sqr(x10)) + r*ops.cos(x9), x11 + ops.asin(x10*x12)), (-ops.sqrt(x7 - ops.sqr(x14)) + r*ops.cos(x13), x11 + ops.asin(x12*x14)))
+
+
+def WL_phi_turn_on_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return -ops.sin(tc - th1)
+
+
+def WL_phi_turn_on_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc + 2*ops.pi,)
+
+
+def WL_phi_turn_on_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - x1*r)/x0)
+    x4 = 3*ops.pi/2 + ops.asin(x1)
+    return ((x3 - x2, x4), (-x2 - x3, x4))
 
 
 def WL_exists_E(ops, d, r, tc, s, th):
@@ -83,16 +270,16 @@ def WL_inverse_E(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), -ops.pi/2 + ops.acos(x0/r))
 
 
-def WL_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def WL_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = x0*r
     x2 = ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*s1 - x1*x2 - x1*ops.sin(th1) + 2*x2*s1*r
 
 
-def WL_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def WL_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -103,14 +290,20 @@ def WL_image_entryd_E_branches(ops, d, r, tc, s1):
     return (x5 - x6, -x5 - x6)
 
 
-def WL_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def WL_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.cos(th), -ops.pi/2 + ops.acos(-x0 - d/r)),)
+
+
+def WL_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.cos(th1) - x0*d*ops.sin(th1)
 
 
-def WL_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def WL_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.pi/2
     x1 = ops.atan(s1/d)
     x2 = ops.sqr(d)
@@ -119,6 +312,224 @@ def WL_image_entry0_E_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x2*x3 + x3*x4))
     x6 = ops.acos(-x2*x5 - x4*x5)
     return (x1 + x6 - x0, x1 - x0 - x6)
+
+
+def WL_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.cos(th), -ops.pi/2 + ops.acos(-x0 - d/r)),)
+
+
+def WL_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r - r*ops.sin(th1)
+
+
+def WL_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(1 - d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), -ops.pi/2 + ops.acos(1 - d/r)),)
+
+
+def WL_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - r*ops.sin(th1)
+
+
+def WL_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-1 - d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), -ops.pi/2 + ops.acos(-1 - d/r)),)
+
+
+def WL_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def WL_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-d/r + ops.sin(tc))
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.cos(tc), -ops.pi/2 + ops.acos(x0 - d/r)),)
+
+
+def WL_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def WL_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def WL_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = -ops.pi/2
+    x4 = d/r
+    return ((r - ops.sqrt(x0 - ops.sqr(x2 - d)), x3 + ops.acos(x1 - x4)), (r - ops.sqrt(x0 - ops.sqr(-x2 - d)), x3 + ops.acos(-x1 - x4)))
+
+
+def WL_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - r*ops.sin(th1)
+
+
+def WL_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, -3*ops.pi/2)
+
+
+def WL_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = -ops.pi/2 + ops.acos(x0*x2 - x2*d)
+    return ((x1 + s, x3), (s - x1, x3))
+
+
+def WL_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def WL_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def WL_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r - d
+    x2 = ops.sqrt(1 - ops.sqr(-x1 - s)/x0)
+    x3 = x2*r
+    x4 = -ops.pi/2
+    x5 = d/r
+    return ((-x1 - ops.sqrt(x0 - ops.sqr(-x3 - d)), x4 + ops.acos(-x2 - x5)), (-x1 - ops.sqrt(x0 - ops.sqr(x3 - d)), x4 + ops.acos(x2 - x5)))
+
+
+def WL_phi_corner_NE_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def WL_phi_corner_NE_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def WL_phi_corner_NE_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WL_phi_corner_NE_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = ops.cos(x9)
+    x11 = -ops.pi/2
+    x12 = d/r
+    x13 = x8 - x5
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x7 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), x11 + ops.acos(x10 - x12)), (-x2 - ops.sqrt(x7 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), x11 + ops.acos(x14 - x12)))
+
+
+def WL_phi_corner_NW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def WL_phi_corner_NW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def WL_phi_corner_NW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WL_phi_corner_NW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + d
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = ops.cos(x9)
+    x11 = -ops.pi/2
+    x12 = d/r
+    x13 = x8 - x3
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x6 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), x11 + ops.acos(x10 - x12)), (-x0 - ops.sqrt(x6 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), x11 + ops.acos(x14 - x12)))
+
+
+def WL_phi_turn_on_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return -ops.sin(tc - th1)
+
+
+def WL_phi_turn_on_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def WL_phi_turn_on_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = d - x1*r
+    x4 = r*ops.sqrt(1 - ops.sqr(x3)/x0)
+    x5 = (1/(r))
+    x6 = -ops.pi/2 + ops.acos(x3*x5 - x5*d)
+    return ((x4 + s - x2, x6), (s - x2 - x4, x6))
 
 
 def WL_turned_W(ops, d, r, tc, s, th):
@@ -138,35 +549,198 @@ def WL_inverse_W(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th1), -ops.pi/2 + ops.acos(-x1))
 
 
-def WL_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def WL_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def WL_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = ops.pi/2
-    x1 = 2*r
-    x2 = x1*d - x1*s1
-    x3 = ops.atan2(-x2, 0)
-    x4 = (1/(abs(x2)))
-    x5 = ops.acos(-x4*ops.sqr(s1) - x4*ops.sqr(d) + 2*x4*s1*d)
-    return (x3 + x5 - x0, x3 - x0 - x5)
+def WL_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
 
 
-def WL_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def WL_phi_entry_0_W_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WL_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d + 2*r*ops.cos(th), ops.pi - th),)
+
+
+def WL_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
 
 
-def WL_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def WL_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def WL_phi_entry_d_W_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WL_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((2*r*ops.cos(th), ops.pi - th),)
+
+
+def WL_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r - r*ops.sin(th1)
+
+
+def WL_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = -ops.pi/2
+    return (x0, x0)
+
+
+def WL_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 3*ops.pi/2),)
+
+
+def WL_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r - r*ops.sin(th1)
+
+
+def WL_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, -3*ops.pi/2)
+
+
+def WL_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi/2),)
+
+
+def WL_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return -r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def WL_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.pi/2
-    x1 = ops.atan2(2*s1*r, 0)
-    x2 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x1 + x2 - x0, x1 - x0 - x2)
+    x1 = ops.acos(ops.sin(tc))
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - 2*r*ops.cos(tc), -tc + 2*ops.pi),)
+
+
+def WL_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def WL_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def WL_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, -x2 + 2*ops.pi), (x1, x2 + 2*ops.pi))
+
+
+def WL_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d - r*ops.sin(th1)
+
+
+def WL_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-1 + d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((x1 + s, -x2 + 3*ops.pi/2), (s - x1, x2 + 3*ops.pi/2))
+
+
+def WL_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def WL_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def WL_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, ops.pi - x1), (x0, ops.pi + x1))
+
+
+def WL_phi_corner_SW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def WL_phi_corner_SW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def WL_phi_corner_SW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WL_phi_corner_SW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((d, -x0 + 2*ops.pi), (d, x0 + 2*ops.pi))
+
+
+def WL_phi_turn_on_S_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def WL_phi_turn_on_S_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def WL_phi_turn_on_S_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(-x0)
+    return ((x1 + s, -x2 + 3*ops.pi/2), (s - x1, x2 + 3*ops.pi/2))
 
 
 def WL_exists_N(ops, d, r, tc, s, th):
@@ -191,27 +765,38 @@ def WL_inverse_N(ops, d, r, tc, s1, th1):
     return (d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), -ops.pi/2 + ops.acos(x0/r))
 
 
-def WL_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def WL_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
 
 
-def WL_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def WL_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.pi/2
-    x1 = ops.atan2(0, 2*s1*r)
-    x2 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x1 + x2 - x0, x1 - x0 - x2)
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
 
 
-def WL_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def WL_phi_entry_0_N_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WL_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th), ops.pi/2 - ops.asin(x1)),)
+
+
+def WL_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*d*ops.cos(th1) - x0*s1*ops.sin(th1)
 
 
-def WL_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def WL_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.pi/2
     x1 = 2*r
     x2 = ops.atan2(x1*d, x1*s1)
@@ -221,6 +806,214 @@ def WL_image_entry0_N_branches(ops, d, r, tc, s1):
     x6 = (1/ops.sqrt(x3*x4 + x4*x5))
     x7 = ops.acos(-x3*x6 - x5*x6)
     return (x2 + x7 - x0, x2 - x0 - x7)
+
+
+def WL_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.cos(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r - r*ops.sin(th1)
+
+
+def WL_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(1 - s1/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((r + ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r - r*ops.sin(th1)
+
+
+def WL_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-1 - s1/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r, ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def WL_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/r + ops.sin(tc))
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s + r*ops.cos(tc)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(tc), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def WL_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d - r*ops.cos(th1)
+
+
+def WL_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def WL_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = ops.pi/2 + ops.asin(x1/r)
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def WL_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def WL_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = (1/(r))
+    x2 = ops.acos(-1 + x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def WL_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = r*ops.sqrt(1 - ops.sqr(x1)/x0)
+    x3 = d - x2 - s
+    x4 = ops.pi/2
+    x5 = (1/(r))
+    x6 = x2 + d - s
+    return ((x1 + ops.sqrt(x0 - ops.sqr(x3)), x4 + ops.asin(x3*x5)), (x1 + ops.sqrt(x0 - ops.sqr(x6)), x4 + ops.asin(x5*x6)))
+
+
+def WL_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r + r*ops.cos(th1)
+
+
+def WL_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, -ops.pi)
+
+
+def WL_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    return ((-x0, ops.pi), (x0, ops.pi))
+
+
+def WL_phi_corner_NW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def WL_phi_corner_NW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def WL_phi_corner_NW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WL_phi_corner_NW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    x1 = 2*r
+    x2 = ops.atan2(-x0*x1, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(x0)
+    x5 = ops.sqr(r)
+    x6 = 4*x5
+    x7 = ops.acos((-x3 - x4)/ops.sqrt(x3*x6 + x4*x6))
+    x8 = x2 + x7
+    x9 = d - s - r*ops.sin(x8)
+    x10 = ops.pi/2
+    x11 = (1/(r))
+    x12 = x7 - x2
+    x13 = x0 + r*ops.sin(x12)
+    return ((ops.sqrt(x5 - ops.sqr(x9)) + r*ops.cos(x8), x10 + ops.asin(x11*x9)), (ops.sqrt(x5 - ops.sqr(x13)) + r*ops.cos(x12), x10 + ops.asin(x11*x13)))
+
+
+def WL_phi_corner_SW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def WL_phi_corner_SW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
+
+
+def WL_phi_corner_SW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WL_phi_corner_SW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d/2 - s/2
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s)/(4*x0))
+    x4 = ops.pi/2 + ops.asin(x1/r)
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def WL_phi_turn_on_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def WL_phi_turn_on_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def WL_phi_turn_on_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - d - x1*r)/x0)
+    x4 = ops.pi/2 - ops.asin(x1)
+    return ((x2 + x3, x4), (x2 - x3, x4))
 
 
 def WL_turned_T(ops, d, r, tc, s, th):
@@ -252,8 +1045,8 @@ def WL_level_curve_s(ops, d, r, tc, lam, th):
     return d - (lam - r + x0*d + r*ops.cos(tc - th))/x0
 
 
-def WL_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def WL_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*d
     x1 = r*ops.cos(th)
     x2 = d - s
@@ -261,8 +1054,21 @@ def WL_curve_corner_NE(ops, d, r, tc, s, th):
     return ops.sqr(x2) + 2*ops.sqr(d) + x0*x1 - x1*x3 - x3*d + x0*r*ops.sin(th)
 
 
-def WL_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def WL_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = 2*r
+    x2 = x1*d
+    x3 = d - s
+    x4 = x2 - x1*x3
+    x5 = ops.atan2(x4, -x2)
+    x6 = ops.sqr(d)
+    x7 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*ops.sqr(r)))
+    return ((s, x5 + x7 - x0), (s, x5 - x0 - x7))
+
+
+def WL_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = 2*r
     x2 = x1*d
@@ -274,15 +1080,28 @@ def WL_curve_corner_NE_branches(ops, d, r, tc, s):
     return (x5 + x7 - x0, x5 - x0 - x7)
 
 
-def WL_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def WL_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     x1 = d - s
     return ops.sqr(x1) + ops.sqr(d) + x0*d*ops.sin(th) - x0*x1*ops.cos(th)
 
 
-def WL_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def WL_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = d - s
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = 4*ops.sqr(r)
+    x7 = ops.acos((-x4 - x5)/ops.sqrt(x4*x6 + x5*x6))
+    return ((s, x3 + x7 - x0), (s, x3 - x0 - x7))
+
+
+def WL_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = d - s
     x2 = 2*r
@@ -294,95 +1113,318 @@ def WL_curve_corner_NW_branches(ops, d, r, tc, s):
     return (x3 + x7 - x0, x3 - x0 - x7)
 
 
-def WL_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def WL_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return d - s - 2*r*ops.cos(th)
 
 
-def WL_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def WL_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((s, x0 - ops.pi), (s, -ops.pi - x0))
+
+
+def WL_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-(d - s)/(2*r))
     return (x0 - ops.pi, -ops.pi - x0)
 
 
-def WL_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def WL_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s - d
+
+
+def WL_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def WL_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s
+
+
+def WL_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def WL_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th + ops.pi/2
+
+
+def WL_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, -ops.pi/2),)
+
+
+def WL_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - ops.pi/2
+
+
+def WL_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi/2),)
+
+
+def WL_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def WL_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def WL_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return r - s - r*ops.cos(th)
 
 
-def WL_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def WL_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, x0 - ops.pi), (s, -ops.pi - x0))
+
+
+def WL_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (x0 - ops.pi, -ops.pi - x0)
 
 
-def WL_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def WL_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d - r*ops.sin(th)
 
 
-def WL_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def WL_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos((d - r)/r)
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def WL_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos((d - r)/r)
     return (x1 - x0, -x0 - x1)
 
 
-def WL_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def WL_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return s + r - d + r*ops.cos(th)
 
 
-def WL_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def WL_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, x0), (s, -x0))
+
+
+def WL_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (x0, -x0)
 
 
-def WL_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def WL_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return ops.pi + th - tc
+
+
+def WL_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc - ops.pi),)
+
+
+def WL_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return -s + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def WL_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def WL_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r*ops.cos(tc))/r)
+    return ((s, x0 - ops.pi), (s, -ops.pi - x0))
+
+
+def WL_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r*ops.cos(tc))/r)
     return (x0 - ops.pi, -ops.pi - x0)
 
 
-def WL_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def WL_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def WL_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def WL_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos((d - r*ops.sin(tc))/r)
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def WL_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos((d - r*ops.sin(tc))/r)
     return (x1 - x0, -x0 - x1)
 
 
-def WL_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def WL_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.sin(tc) - r*ops.sin(th)
 
 
-def WL_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def WL_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-ops.sin(tc))
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def WL_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos(-ops.sin(tc))
     return (x1 - x0, -x0 - x1)
 
 
-def WL_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def WL_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return d - s + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def WL_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def WL_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - d - r*ops.cos(tc))/r)
+    return ((s, x0 - ops.pi), (s, -ops.pi - x0))
+
+
+def WL_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - d - r*ops.cos(tc))/r)
     return (x0 - ops.pi, -ops.pi - x0)
+
+
+def WL_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (r*ops.sqr(x0) + r*ops.sqr(x1) - x0*d - x0*r*ops.cos(th) - x1*r*ops.sin(th),)
+
+
+def WL_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def WL_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*r + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s,)
+
+
+def WL_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r - x1*s,)
+
+
+def WL_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = 2*r
+    return (x1*ops.sqr(x0) + x1*ops.sqr(ops.sin(tc)) - x0*s,)
+
+
+def WL_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (-s*ops.cos(tc),)
+
+
+def WL_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*s
+    return (x2 + x4, x4 - x2)
+
+
+def WL_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*s
+    return (x4 - x2, x2 + x4)
+
+
+def WL_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sin(tc)
+    x3 = ops.sqr(x2)
+    x4 = ops.sqr(x0)
+    x5 = d - s - r
+    x6 = x0*x5
+    x7 = x2*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (-x1 - x6 - x7 + x3*r + x4*r, x7 - x1 - x6 + x3*r + x4*r)
+
+
+def WL_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s
+    return (x3 + x4, x4 - x3)
+
+
+def WL_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*s
+    return (x4 - x3, x3 + x4)
+
+
+def WL_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sqr(x0)
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(ops.sin(tc)))
+    return (-x1 - x3 + x2*r, x3 - x1 + x2*r)
+
+
+def WL_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = s - d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s
+    return (x3 + x4, x4 - x3)
 
 
 def WR_exists_N(ops, d, r, tc, s, th):
@@ -407,14 +1449,14 @@ def WR_inverse_N(ops, d, r, tc, s1, th1):
     return (d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th1), ops.pi/2 - ops.acos(x0/r))
 
 
-def WR_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def WR_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.sin(th1) - x0*d*ops.cos(th1)
 
 
-def WR_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def WR_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(-x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -425,16 +1467,203 @@ def WR_image_entry0_N_branches(ops, d, r, tc, s1):
     return (ops.pi/2 - x1 - x6, x6 + ops.pi/2 - x1)
 
 
-def WR_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def WR_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.cos(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def WR_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
 
 
-def WR_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (ops.pi/2 - x0 - x1, x1 + ops.pi/2 - x0)
+def WR_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_entry_d_N_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((-ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th), ops.pi/2 - ops.asin(x1)),)
+
+
+def WR_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r + r*ops.sin(th1)
+
+
+def WR_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def WR_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r + r*ops.sin(th1)
+
+
+def WR_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((-r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def WR_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def WR_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.sin(tc) - s1/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s - r*ops.cos(tc)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(tc), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def WR_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - r*ops.cos(th1)
+
+
+def WR_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (0, 2*ops.pi)
+
+
+def WR_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    return ((x0, 0), (-x0, 0))
+
+
+def WR_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def WR_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def WR_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + d - s
+    x3 = -d
+    x4 = x3 + r
+    x5 = -ops.pi/2
+    x6 = (1/(r))
+    x7 = -x1 - x3 - s
+    return ((-x4 - ops.sqrt(x0 - ops.sqr(x2)), -x5 - ops.asin(x2*x6)), (-x4 - ops.sqrt(x0 - ops.sqr(x7)), -x5 - ops.asin(x6*x7)))
+
+
+def WR_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d + r*ops.cos(th1)
+
+
+def WR_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0, x0)
+
+
+def WR_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = ops.pi/2 - ops.asin(x1/r)
+    return ((-x2 - x3, x4), (x3 - x2, x4))
+
+
+def WR_phi_corner_NE_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def WR_phi_corner_NE_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def WR_phi_corner_NE_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WR_phi_corner_NE_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = d - s + r*ops.sin(x7)
+    x9 = -ops.pi/2
+    x10 = (1/(r))
+    x11 = x6 - x3
+    x12 = d - s - r*ops.sin(x11)
+    return ((-ops.sqrt(x5 - ops.sqr(x8)) + r*ops.cos(x7), -x9 - ops.asin(x10*x8)), (-ops.sqrt(x5 - ops.sqr(x12)) + r*ops.cos(x11), -x9 - ops.asin(x10*x12)))
+
+
+def WR_phi_turn_on_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return ops.sin(tc - th1)
+
+
+def WR_phi_turn_on_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def WR_phi_turn_on_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - x1*r)/x0)
+    x4 = ops.pi/2 - ops.asin(x1)
+    return ((x3 - x2, x4), (-x2 - x3, x4))
 
 
 def WR_exists_E(ops, d, r, tc, s, th):
@@ -459,14 +1688,14 @@ def WR_inverse_E(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th1), ops.pi/2 - ops.acos(x0/r))
 
 
-def WR_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def WR_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*d*ops.sin(th1) - x0*s1*ops.cos(th1)
 
 
-def WR_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def WR_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(d)
     x1 = 4*ops.sqr(r)
     x2 = ops.sqr(s1)
@@ -476,16 +1705,22 @@ def WR_image_entry0_E_branches(ops, d, r, tc, s1):
     return (x5 - x4, x4 + x5)
 
 
-def WR_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def WR_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.cos(th), ops.pi/2 - ops.acos(x0 - d/r)),)
+
+
+def WR_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = 2*d
     x2 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x2 - x0*d + x1*r*ops.sin(th1)
 
 
-def WR_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def WR_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(1 - s1/d)
     x1 = ops.sqr(s1)
     x2 = ops.sqr(r)
@@ -494,6 +1729,217 @@ def WR_image_entryd_E_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x3*x4 + 4*x1*x2 - x3*s1*d))
     x6 = ops.acos(-x1*x5 - 2*x4*x5 + 2*x5*s1*d)
     return (ops.pi/2 - x0 - x6, x6 + ops.pi/2 - x0)
+
+
+def WR_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.cos(th), ops.pi/2 - ops.acos(x0 - d/r)),)
+
+
+def WR_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r + r*ops.sin(th1)
+
+
+def WR_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), ops.pi/2 - ops.acos(1 - d/r)),)
+
+
+def WR_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r + r*ops.sin(th1)
+
+
+def WR_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), ops.pi/2 - ops.acos(-1 - d/r)),)
+
+
+def WR_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def WR_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.sin(tc) - d/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def WR_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.cos(tc), ops.pi/2 - ops.acos(-x0 - d/r)),)
+
+
+def WR_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def WR_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def WR_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = x1*r
+    x3 = d - r
+    x4 = -ops.pi/2
+    x5 = d/r
+    return ((x3 + ops.sqrt(x0 - ops.sqr(x2 - d)), -x4 - ops.acos(x1 - x5)), (x3 + ops.sqrt(x0 - ops.sqr(-x2 - d)), -x4 - ops.acos(-x1 - x5)))
+
+
+def WR_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r + r*ops.sin(th1)
+
+
+def WR_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (-ops.pi/2, 3*ops.pi/2)
+
+
+def WR_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = ops.pi/2 - ops.acos(x0*x2 - x2*d)
+    return ((s - x1, x3), (x1 + s, x3))
+
+
+def WR_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def WR_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0, x0)
+
+
+def WR_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = -ops.pi/2
+    x4 = d/r
+    return ((r + ops.sqrt(x0 - ops.sqr(-x2 - d)), -x3 - ops.acos(-x1 - x4)), (r + ops.sqrt(x0 - ops.sqr(x2 - d)), -x3 - ops.acos(x1 - x4)))
+
+
+def WR_phi_corner_NE_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def WR_phi_corner_NE_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def WR_phi_corner_NE_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WR_phi_corner_NE_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = ops.cos(x7)
+    x9 = -ops.pi/2
+    x10 = d/r
+    x11 = x6 - x3
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x5 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), -x9 - ops.acos(x8 - x10)), (s + ops.sqrt(x5 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), -x9 - ops.acos(x12 - x10)))
+
+
+def WR_phi_corner_NW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def WR_phi_corner_NW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def WR_phi_corner_NW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_corner_NW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = ops.cos(x7)
+    x9 = -ops.pi/2
+    x10 = d/r
+    x11 = x6 - x1
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x4 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), -x9 - ops.acos(x8 - x10)), (s + ops.sqrt(x4 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), -x9 - ops.acos(x12 - x10)))
+
+
+def WR_phi_turn_on_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return ops.sin(tc - th1)
+
+
+def WR_phi_turn_on_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def WR_phi_turn_on_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = d + x1*r
+    x3 = r*ops.sqrt(1 - ops.sqr(x2)/x0)
+    x4 = s + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x5 = (1/(r))
+    x6 = ops.pi/2 - ops.acos(x2*x5 - x5*d)
+    return ((x4 - x3, x6), (x3 + x4, x6))
 
 
 def WR_turned_W(ops, d, r, tc, s, th):
@@ -513,33 +1959,193 @@ def WR_inverse_W(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th1), ops.pi/2 - ops.acos(x1))
 
 
-def WR_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def WR_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
 
 
-def WR_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = ops.atan2(-2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (-x0 - x1 + 5*ops.pi/2, x1 - x0 + 5*ops.pi/2)
+def WR_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 3*ops.pi, x0 + 3*ops.pi)
 
 
-def WR_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def WR_phi_entry_0_W_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((-2*r*ops.cos(th), ops.pi - th),)
+
+
+def WR_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def WR_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 5*ops.pi/2, x4 - x2 + 5*ops.pi/2)
+def WR_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 3*ops.pi, x1 + 3*ops.pi)
+
+
+def WR_phi_entry_d_W_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WR_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d - 2*r*ops.cos(th), ops.pi - th),)
+
+
+def WR_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r + r*ops.sin(th1)
+
+
+def WR_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 5*ops.pi/2
+    return (x0, x0)
+
+
+def WR_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi/2),)
+
+
+def WR_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r + r*ops.sin(th1)
+
+
+def WR_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (3*ops.pi/2, 7*ops.pi/2)
+
+
+def WR_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 3*ops.pi/2),)
+
+
+def WR_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def WR_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.sin(tc))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + 2*r*ops.cos(tc), -tc),)
+
+
+def WR_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def WR_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (-x1 + 3*ops.pi, x1 + 3*ops.pi)
+
+
+def WR_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, x1), (x0, -x1))
+
+
+def WR_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d + r*ops.sin(th1)
+
+
+def WR_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((s - x1, x2 + ops.pi/2), (x1 + s, ops.pi/2 - x2))
+
+
+def WR_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def WR_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def WR_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, ops.pi + x2), (x1, ops.pi - x2))
+
+
+def WR_phi_corner_SW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def WR_phi_corner_SW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 3*ops.pi, x0 + 3*ops.pi)
+
+
+def WR_phi_corner_SW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_corner_SW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-s/(2*r))
+    return ((0, x0), (0, -x0))
+
+
+def WR_phi_turn_on_S_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return ops.sin(tc - th1)
+
+
+def WR_phi_turn_on_S_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc + 2*ops.pi,)
+
+
+def WR_phi_turn_on_S_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(x0)
+    return ((s - x1, x2 + ops.pi/2), (x1 + s, ops.pi/2 - x2))
 
 
 def WR_exists_S(ops, d, r, tc, s, th):
@@ -564,26 +2170,37 @@ def WR_inverse_S(ops, d, r, tc, s1, th1):
     return (ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th1), ops.pi/2 - ops.acos(x0/r))
 
 
-def WR_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def WR_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
 
 
-def WR_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (-x0 - x1 + 5*ops.pi/2, x1 - x0 + 5*ops.pi/2)
+def WR_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
 
 
-def WR_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def WR_phi_entry_0_S_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th), 3*ops.pi/2 + ops.asin(x1)),)
+
+
+def WR_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.sin(th1) + x0*d*ops.cos(th1)
 
 
-def WR_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def WR_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -592,6 +2209,205 @@ def WR_image_entryd_S_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x2*x3 + x3*x4))
     x6 = ops.acos(-x2*x5 - x4*x5)
     return (-x1 - x6 + 5*ops.pi/2, x6 - x1 + 5*ops.pi/2)
+
+
+def WR_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.cos(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th), -ops.asin(x0/r) + 3*ops.pi/2),)
+
+
+def WR_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r + r*ops.sin(th1)
+
+
+def WR_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((r + ops.sqrt(ops.sqr(r) - ops.sqr(s)), -ops.asin(s/r) + 3*ops.pi/2),)
+
+
+def WR_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r + r*ops.sin(th1)
+
+
+def WR_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(s)) - r, -ops.asin(s/r) + 3*ops.pi/2),)
+
+
+def WR_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def WR_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.sin(tc) - s1/r)
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s + r*ops.cos(tc)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(tc), -ops.asin(x0/r) + 3*ops.pi/2),)
+
+
+def WR_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d - r*ops.cos(th1)
+
+
+def WR_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 3*ops.pi, x0 + 3*ops.pi)
+
+
+def WR_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x4 = -ops.asin(x1/r) + 3*ops.pi/2
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def WR_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def WR_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def WR_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = r*ops.sqrt(1 - ops.sqr(x1)/x0)
+    x3 = s - x2
+    x4 = -3*ops.pi/2
+    x5 = (1/(r))
+    x6 = x2 + s
+    return ((x1 + ops.sqrt(x0 - ops.sqr(x3)), -x4 - ops.asin(x3*x5)), (x1 + ops.sqrt(x0 - ops.sqr(x6)), -x4 - ops.asin(x5*x6)))
+
+
+def WR_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r + r*ops.cos(th1)
+
+
+def WR_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, 3*ops.pi)
+
+
+def WR_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    return ((-x0, ops.pi), (x0, ops.pi))
+
+
+def WR_phi_corner_NW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def WR_phi_corner_NW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def WR_phi_corner_NW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def WR_phi_corner_NW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = s - r*ops.sin(x7)
+    x9 = -3*ops.pi/2
+    x10 = (1/(r))
+    x11 = x6 - x1
+    x12 = s + r*ops.sin(x11)
+    return ((ops.sqrt(x4 - ops.sqr(x8)) + r*ops.cos(x7), -x9 - ops.asin(x10*x8)), (ops.sqrt(x4 - ops.sqr(x12)) + r*ops.cos(x11), -x9 - ops.asin(x10*x12)))
+
+
+def WR_phi_corner_SW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def WR_phi_corner_SW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def WR_phi_corner_SW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def WR_phi_corner_SW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqr(s)/4
+    x2 = ops.sqrt(x0 - x1)
+    x3 = r*ops.sqrt(1 - x1/x0)
+    x4 = -ops.asin(s/(2*r)) + 3*ops.pi/2
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def WR_phi_turn_on_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return ops.sin(tc - th1)
+
+
+def WR_phi_turn_on_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc + 2*ops.pi,)
+
+
+def WR_phi_turn_on_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(-s - x1*r)/x0)
+    x4 = 3*ops.pi/2 + ops.asin(x1)
+    return ((x2 + x3, x4), (x2 - x3, x4))
 
 
 def WR_turned_T(ops, d, r, tc, s, th):
@@ -621,16 +2437,27 @@ def WR_level_curve_s(ops, d, r, tc, lam, th):
     return (-lam - r + r*ops.cos(tc - th))/ops.cos(tc)
 
 
-def WR_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def WR_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*s
     x1 = 2*d
     x2 = r*ops.cos(th)
     return ops.sqr(s) + 2*ops.sqr(d) + x1*x2 - x0*x2 - x0*d - x1*r*ops.sin(th)
 
 
-def WR_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def WR_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*ops.sqr(r)))
+    return ((s, ops.pi/2 - x3 - x5), (s, x5 + ops.pi/2 - x3))
+
+
+def WR_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = x0*d
     x2 = x1 - x0*s
@@ -640,14 +2467,25 @@ def WR_curve_corner_NE_branches(ops, d, r, tc, s):
     return (ops.pi/2 - x3 - x5, x5 + ops.pi/2 - x3)
 
 
-def WR_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def WR_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     return ops.sqr(s) + ops.sqr(d) - x0*s*ops.cos(th) - x0*d*ops.sin(th)
 
 
-def WR_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def WR_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = 4*ops.sqr(r)
+    x5 = ops.acos((-x2 - x3)/ops.sqrt(x2*x4 + x3*x4))
+    return ((s, ops.pi/2 - x1 - x5), (s, x5 + ops.pi/2 - x1))
+
+
+def WR_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = ops.atan2(-x0*s, -x0*d)
     x2 = ops.sqr(d)
@@ -657,92 +2495,308 @@ def WR_curve_corner_NW_branches(ops, d, r, tc, s):
     return (ops.pi/2 - x1 - x5, x5 + ops.pi/2 - x1)
 
 
-def WR_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def WR_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return s - 2*r*ops.cos(th)
 
 
-def WR_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def WR_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-s/(2*r))
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def WR_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-s/(2*r))
     return (ops.pi - x0, ops.pi + x0)
 
 
-def WR_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def WR_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s
+
+
+def WR_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def WR_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s - d
+
+
+def WR_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def WR_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - ops.pi/2
+
+
+def WR_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi/2),)
+
+
+def WR_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th + ops.pi/2
+
+
+def WR_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, -ops.pi/2),)
+
+
+def WR_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def WR_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def WR_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return s + r - d - r*ops.cos(th)
 
 
-def WR_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def WR_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def WR_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (ops.pi - x0, ops.pi + x0)
 
 
-def WR_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def WR_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d + r*ops.sin(th)
 
 
-def WR_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def WR_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, ops.pi/2 - x0), (s, x0 + ops.pi/2))
+
+
+def WR_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (ops.pi/2 - x0, x0 + ops.pi/2)
 
 
-def WR_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def WR_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return r - s + r*ops.cos(th)
 
 
-def WR_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def WR_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, -x0), (s, x0))
+
+
+def WR_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (-x0, x0)
 
 
-def WR_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def WR_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return th - ops.pi - tc
+
+
+def WR_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi + tc),)
+
+
+def WR_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return s - d + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def WR_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def WR_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r*ops.cos(tc))/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def WR_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r*ops.cos(tc))/r)
     return (ops.pi - x0, ops.pi + x0)
 
 
-def WR_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def WR_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def WR_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def WR_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d + r*ops.sin(tc))/r)
+    return ((s, ops.pi/2 - x0), (s, x0 + ops.pi/2))
+
+
+def WR_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d + r*ops.sin(tc))/r)
     return (ops.pi/2 - x0, x0 + ops.pi/2)
 
 
-def WR_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def WR_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.sin(th) - r*ops.sin(tc)
 
 
-def WR_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def WR_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(ops.sin(tc))
+    return ((s, ops.pi/2 - x0), (s, x0 + ops.pi/2))
+
+
+def WR_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(ops.sin(tc))
     return (ops.pi/2 - x0, x0 + ops.pi/2)
 
 
-def WR_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def WR_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return s + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def WR_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def WR_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((-s - r*ops.cos(tc))/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def WR_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((-s - r*ops.cos(tc))/r)
     return (ops.pi - x0, ops.pi + x0)
+
+
+def WR_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (-r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def WR_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (-x0*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.cos(th) + x1*r*ops.sin(th),)
+
+
+def WR_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x1*r - x0*s - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def WR_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (-x0*r - x1*s - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def WR_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = 2*r
+    return (-x0*s - x1*ops.sqr(x0) - x1*ops.sqr(ops.sin(tc)),)
+
+
+def WR_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (-s*ops.cos(tc),)
+
+
+def WR_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x1*x3 + x3*s + r*ops.sqr(x0) + r*ops.sqr(x3)
+    return (x2 - x4, -x2 - x4)
+
+
+def WR_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x0*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3
+    return (x2 - x4, -x2 - x4)
+
+
+def WR_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x3*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3
+    return (-x2 - x4, x2 - x4)
+
+
+def WR_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d - s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1)
+    return (x3 - x4, -x3 - x4)
+
+
+def WR_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*s + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2
+    return (x3 - x4, -x3 - x4)
+
+
+def WR_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*r*ops.sqrt(1 - ops.sqr(ops.sin(tc)))
+    x2 = x0*s + r*ops.sqr(x0)
+    return (x1 - x2, -x1 - x2)
+
+
+def WR_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = -s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1)
+    return (x3 - x4, -x3 - x4)
 
 
 def SL_exists_E(ops, d, r, tc, s, th):
@@ -767,14 +2821,14 @@ def SL_inverse_E(ops, d, r, tc, s1, th1):
     return (d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th1), ops.acos(x0/r))
 
 
-def SL_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def SL_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.cos(th1) - x0*d*ops.sin(th1)
 
 
-def SL_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def SL_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(-x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -785,16 +2839,202 @@ def SL_image_entry0_E_branches(ops, d, r, tc, s1):
     return (x1 + x6, x1 - x6)
 
 
-def SL_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def SL_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.sin(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th), ops.asin(x0/r)),)
+
+
+def SL_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
 
 
-def SL_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x0 + x1, x0 - x1)
+def SL_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def SL_phi_entry_d_E_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((-ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th), ops.asin(x1)),)
+
+
+def SL_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r + r*ops.cos(th1)
+
+
+def SL_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.asin(x0/r)),)
+
+
+def SL_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r + r*ops.cos(th1)
+
+
+def SL_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((-r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.asin(x0/r)),)
+
+
+def SL_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def SL_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc) - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s - r*ops.sin(tc)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(tc), ops.asin(x0/r)),)
+
+
+def SL_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - r*ops.sin(th1)
+
+
+def SL_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, -3*ops.pi/2)
+
+
+def SL_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    x1 = ops.pi/2
+    return ((x0, x1), (-x0, x1))
+
+
+def SL_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def SL_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def SL_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + d - s
+    x3 = -d
+    x4 = x3 + r
+    x5 = (1/(r))
+    x6 = -x1 - x3 - s
+    return ((-x4 - ops.sqrt(x0 - ops.sqr(x2)), ops.asin(x2*x5)), (-x4 - ops.sqrt(x0 - ops.sqr(x6)), ops.asin(x5*x6)))
+
+
+def SL_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d + r*ops.sin(th1)
+
+
+def SL_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def SL_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = ops.asin(x1/r)
+    return ((-x2 - x3, x4), (x3 - x2, x4))
+
+
+def SL_phi_corner_NE_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def SL_phi_corner_NE_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def SL_phi_corner_NE_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SL_phi_corner_NE_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = d - s + r*ops.sin(x7)
+    x9 = (1/(r))
+    x10 = x6 - x3
+    x11 = d - s - r*ops.sin(x10)
+    return ((-ops.sqrt(x5 - ops.sqr(x8)) + r*ops.cos(x7), ops.asin(x8*x9)), (-ops.sqrt(x5 - ops.sqr(x11)) + r*ops.cos(x10), ops.asin(x11*x9)))
+
+
+def SL_phi_turn_on_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return -ops.sin(tc - th1)
+
+
+def SL_phi_turn_on_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SL_phi_turn_on_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - x1*r)/x0)
+    x4 = ops.asin(x1)
+    return ((x3 - x2, x4), (-x2 - x3, x4))
 
 
 def SL_exists_N(ops, d, r, tc, s, th):
@@ -819,14 +3059,14 @@ def SL_inverse_N(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th1), ops.acos(x0/r))
 
 
-def SL_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def SL_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*d*ops.cos(th1) - x0*s1*ops.sin(th1)
 
 
-def SL_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def SL_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(s1/d)
     x1 = ops.sqr(d)
     x2 = 4*ops.sqr(r)
@@ -836,16 +3076,22 @@ def SL_image_entry0_N_branches(ops, d, r, tc, s1):
     return (x5 - x0, -x0 - x5)
 
 
-def SL_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def SL_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.sin(th), ops.acos(x0 - d/r)),)
+
+
+def SL_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     x2 = 2*d
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x1 - x0*d + x2*r*ops.cos(th1)
 
 
-def SL_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def SL_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(1 - s1/d)
     x1 = ops.sqr(s1)
     x2 = ops.sqr(r)
@@ -854,6 +3100,216 @@ def SL_image_entryd_N_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x3*x4 + 4*x1*x2 - x3*s1*d))
     x6 = ops.acos(-x1*x5 - 2*x4*x5 + 2*x5*s1*d)
     return (x0 + x6, x0 - x6)
+
+
+def SL_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.sin(th), ops.acos(x0 - d/r)),)
+
+
+def SL_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r + r*ops.cos(th1)
+
+
+def SL_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), ops.acos(1 - d/r)),)
+
+
+def SL_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r + r*ops.cos(th1)
+
+
+def SL_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), ops.acos(-1 - d/r)),)
+
+
+def SL_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def SL_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc) - d/r)
+    return (x0, -x0)
+
+
+def SL_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.sin(tc), ops.acos(-x0 - d/r)),)
+
+
+def SL_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def SL_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = (1/(r))
+    x2 = ops.acos(-1 + x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def SL_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = x1*r
+    x3 = d - r
+    x4 = d/r
+    return ((x3 + ops.sqrt(x0 - ops.sqr(x2 - d)), ops.acos(x1 - x4)), (x3 + ops.sqrt(x0 - ops.sqr(-x2 - d)), ops.acos(-x1 - x4)))
+
+
+def SL_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r + r*ops.cos(th1)
+
+
+def SL_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, -ops.pi)
+
+
+def SL_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = ops.acos(x0*x2 - x2*d)
+    return ((s - x1, x3), (x1 + s, x3))
+
+
+def SL_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def SL_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def SL_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = d/r
+    return ((r + ops.sqrt(x0 - ops.sqr(-x2 - d)), ops.acos(-x1 - x3)), (r + ops.sqrt(x0 - ops.sqr(x2 - d)), ops.acos(x1 - x3)))
+
+
+def SL_phi_corner_NE_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def SL_phi_corner_NE_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def SL_phi_corner_NE_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SL_phi_corner_NE_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = ops.cos(x7)
+    x9 = d/r
+    x10 = x6 - x3
+    x11 = ops.cos(x10)
+    return ((s + ops.sqrt(x5 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), ops.acos(x8 - x9)), (s + ops.sqrt(x5 - ops.sqr(-d + x11*r)) + r*ops.sin(x10), ops.acos(x11 - x9)))
+
+
+def SL_phi_corner_NW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def SL_phi_corner_NW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
+
+
+def SL_phi_corner_NW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_corner_NW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = ops.cos(x7)
+    x9 = d/r
+    x10 = x6 - x1
+    x11 = ops.cos(x10)
+    return ((s + ops.sqrt(x4 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), ops.acos(x8 - x9)), (s + ops.sqrt(x4 - ops.sqr(-d + x11*r)) + r*ops.sin(x10), ops.acos(x11 - x9)))
+
+
+def SL_phi_turn_on_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return -ops.sin(tc - th1)
+
+
+def SL_phi_turn_on_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SL_phi_turn_on_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = d + x1*r
+    x3 = r*ops.sqrt(1 - ops.sqr(x2)/x0)
+    x4 = s + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x5 = (1/(r))
+    x6 = ops.acos(x2*x5 - x5*d)
+    return ((x4 - x3, x6), (x3 + x4, x6))
 
 
 def SL_turned_S(ops, d, r, tc, s, th):
@@ -873,33 +3329,196 @@ def SL_inverse_S(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th1), ops.acos(x1))
 
 
-def SL_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def SL_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
 
 
-def SL_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = ops.atan2(-2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x0 + x1, x0 - x1)
+def SL_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
 
 
-def SL_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def SL_phi_entry_0_S_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((-2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def SL_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def SL_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (x2 + x4, x2 - x4)
+def SL_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def SL_phi_entry_d_S_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SL_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d - 2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def SL_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r + r*ops.cos(th1)
+
+
+def SL_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (0, 0)
+
+
+def SL_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 2*ops.pi),)
+
+
+def SL_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r + r*ops.cos(th1)
+
+
+def SL_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, -ops.pi)
+
+
+def SL_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi),)
+
+
+def SL_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def SL_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc))
+    return (x0, -x0)
+
+
+def SL_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + 2*r*ops.sin(tc), -tc + 3*ops.pi),)
+
+
+def SL_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def SL_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = (1/(r))
+    x2 = ops.acos(-1 + x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def SL_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, -x1 + 5*ops.pi/2), (x0, x1 + 5*ops.pi/2))
+
+
+def SL_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d + r*ops.cos(th1)
+
+
+def SL_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0, -x0)
+
+
+def SL_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((s - x1, -x2 + 2*ops.pi), (x1 + s, x2 + 2*ops.pi))
+
+
+def SL_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def SL_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def SL_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, -x2 + 3*ops.pi/2), (x1, x2 + 3*ops.pi/2))
+
+
+def SL_phi_corner_SW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def SL_phi_corner_SW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
+
+
+def SL_phi_corner_SW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_corner_SW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-s/(2*r))
+    return ((0, -x0 + 5*ops.pi/2), (0, x0 + 5*ops.pi/2))
+
+
+def SL_phi_turn_on_S_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def SL_phi_turn_on_S_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SL_phi_turn_on_S_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(x0)
+    return ((s - x1, -x2 + 2*ops.pi), (x1 + s, x2 + 2*ops.pi))
 
 
 def SL_exists_W(ops, d, r, tc, s, th):
@@ -924,26 +3543,37 @@ def SL_inverse_W(ops, d, r, tc, s1, th1):
     return (ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th1), ops.acos(x0/r))
 
 
-def SL_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def SL_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
 
 
-def SL_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x0 + x1, x0 - x1)
+def SL_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
 
 
-def SL_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def SL_phi_entry_0_W_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th), ops.pi - ops.asin(x1)),)
+
+
+def SL_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.cos(th1) + x0*d*ops.sin(th1)
 
 
-def SL_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def SL_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -952,6 +3582,205 @@ def SL_image_entryd_W_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x2*x3 + x3*x4))
     x6 = ops.acos(-x2*x5 - x4*x5)
     return (x1 + x6, x1 - x6)
+
+
+def SL_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.sin(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th), ops.pi + ops.asin(x0/r)),)
+
+
+def SL_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r + r*ops.cos(th1)
+
+
+def SL_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((r + ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi + ops.asin(s/r)),)
+
+
+def SL_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r + r*ops.cos(th1)
+
+
+def SL_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(s)) - r, ops.pi + ops.asin(s/r)),)
+
+
+def SL_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def SL_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc) - s1/r)
+    return (x0, -x0)
+
+
+def SL_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s + r*ops.sin(tc)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(tc), ops.pi + ops.asin(x0/r)),)
+
+
+def SL_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d - r*ops.sin(th1)
+
+
+def SL_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-1 + d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def SL_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x4 = ops.pi + ops.asin(x1/r)
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def SL_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def SL_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def SL_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = r*ops.sqrt(1 - ops.sqr(x1)/x0)
+    x3 = s - x2
+    x4 = (1/(r))
+    x5 = x2 + s
+    return ((x1 + ops.sqrt(x0 - ops.sqr(x3)), ops.pi + ops.asin(x3*x4)), (x1 + ops.sqrt(x0 - ops.sqr(x5)), ops.pi + ops.asin(x4*x5)))
+
+
+def SL_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r + r*ops.sin(th1)
+
+
+def SL_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (3*ops.pi/2, -ops.pi/2)
+
+
+def SL_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = 3*ops.pi/2
+    return ((-x0, x1), (x0, x1))
+
+
+def SL_phi_corner_NW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def SL_phi_corner_NW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def SL_phi_corner_NW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SL_phi_corner_NW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = s - r*ops.sin(x7)
+    x9 = (1/(r))
+    x10 = x6 - x1
+    x11 = s + r*ops.sin(x10)
+    return ((ops.sqrt(x4 - ops.sqr(x8)) + r*ops.cos(x7), ops.pi + ops.asin(x8*x9)), (ops.sqrt(x4 - ops.sqr(x11)) + r*ops.cos(x10), ops.pi + ops.asin(x11*x9)))
+
+
+def SL_phi_corner_SW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def SL_phi_corner_SW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def SL_phi_corner_SW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SL_phi_corner_SW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqr(s)/4
+    x2 = ops.sqrt(x0 - x1)
+    x3 = r*ops.sqrt(1 - x1/x0)
+    x4 = ops.pi + ops.asin(s/(2*r))
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def SL_phi_turn_on_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def SL_phi_turn_on_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SL_phi_turn_on_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(-s - x1*r)/x0)
+    x4 = ops.pi - ops.asin(x1)
+    return ((x2 + x3, x4), (x2 - x3, x4))
 
 
 def SL_turned_T(ops, d, r, tc, s, th):
@@ -981,16 +3810,27 @@ def SL_level_curve_s(ops, d, r, tc, lam, th):
     return (lam - r + r*ops.cos(tc - th))/ops.sin(tc)
 
 
-def SL_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def SL_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*s
     x1 = r*ops.sin(th)
     x2 = 2*d
     return ops.sqr(s) + 2*ops.sqr(d) + x1*x2 - x0*x1 - x0*d - x2*r*ops.cos(th)
 
 
-def SL_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def SL_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*ops.sqr(r)))
+    return ((s, x3 + x5), (s, x3 - x5))
+
+
+def SL_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = x0*d
     x2 = x1 - x0*s
@@ -1000,14 +3840,25 @@ def SL_curve_corner_NE_branches(ops, d, r, tc, s):
     return (x3 + x5, x3 - x5)
 
 
-def SL_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def SL_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     return ops.sqr(s) + ops.sqr(d) - x0*s*ops.sin(th) - x0*d*ops.cos(th)
 
 
-def SL_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def SL_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = 4*ops.sqr(r)
+    x5 = ops.acos((-x2 - x3)/ops.sqrt(x2*x4 + x3*x4))
+    return ((s, x1 + x5), (s, x1 - x5))
+
+
+def SL_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = ops.atan2(-x0*s, -x0*d)
     x2 = ops.sqr(d)
@@ -1017,96 +3868,316 @@ def SL_curve_corner_NW_branches(ops, d, r, tc, s):
     return (x1 + x5, x1 - x5)
 
 
-def SL_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def SL_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return s - 2*r*ops.sin(th)
 
 
-def SL_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def SL_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s/(2*r))
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def SL_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos(-s/(2*r))
     return (x1 - x0, -x0 - x1)
 
 
-def SL_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def SL_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s
+
+
+def SL_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def SL_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s - d
+
+
+def SL_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def SL_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th
+
+
+def SL_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 0),)
+
+
+def SL_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - ops.pi
+
+
+def SL_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi),)
+
+
+def SL_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def SL_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def SL_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return s + r - d - r*ops.sin(th)
 
 
-def SL_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def SL_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos((d - s - r)/r)
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def SL_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos((d - s - r)/r)
     return (x1 - x0, -x0 - x1)
 
 
-def SL_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def SL_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d + r*ops.cos(th)
 
 
-def SL_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def SL_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, x0), (s, -x0))
+
+
+def SL_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (x0, -x0)
 
 
-def SL_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def SL_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return r - s + r*ops.sin(th)
 
 
-def SL_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def SL_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def SL_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def SL_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def SL_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return ops.pi + th - tc
+
+
+def SL_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc - ops.pi),)
+
+
+def SL_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return s - d + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def SL_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def SL_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos((d - s - r*ops.sin(tc))/r)
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def SL_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos((d - s - r*ops.sin(tc))/r)
     return (x1 - x0, -x0 - x1)
 
 
-def SL_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def SL_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def SL_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def SL_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d + r*ops.cos(tc))/r)
+    return ((s, x0), (s, -x0))
+
+
+def SL_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d + r*ops.cos(tc))/r)
     return (x0, -x0)
 
 
-def SL_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def SL_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.cos(th) - r*ops.cos(tc)
 
 
-def SL_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def SL_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(ops.cos(tc))
+    return ((s, x0), (s, -x0))
+
+
+def SL_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(ops.cos(tc))
     return (x0, -x0)
 
 
-def SL_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def SL_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return s + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def SL_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def SL_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.pi/2
+    x1 = ops.acos((-s - r*ops.sin(tc))/r)
+    return ((s, x1 - x0), (s, -x0 - x1))
+
+
+def SL_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.pi/2
     x1 = ops.acos((-s - r*ops.sin(tc))/r)
     return (x1 - x0, -x0 - x1)
+
+
+def SL_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def SL_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def SL_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*s + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*r,)
+
+
+def SL_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x0*r + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1),)
+
+
+def SL_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = 2*r
+    return (x0*s + x1*ops.sqr(x0) + x1*ops.sqr(ops.cos(tc)),)
+
+
+def SL_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (s*ops.sin(tc),)
+
+
+def SL_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x1*x3 + x3*s + r*ops.sqr(x0) + r*ops.sqr(x3)
+    return (x4 - x2, x2 + x4)
+
+
+def SL_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x0*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3
+    return (x4 - x2, x2 + x4)
+
+
+def SL_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x3*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3
+    return (x2 + x4, x4 - x2)
+
+
+def SL_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d - s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1)
+    return (x4 - x3, x3 + x4)
+
+
+def SL_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*s + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2
+    return (x4 - x3, x3 + x4)
+
+
+def SL_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = x0*r*ops.sqrt(1 - ops.sqr(ops.cos(tc)))
+    x2 = x0*s + r*ops.sqr(x0)
+    return (x2 - x1, x1 + x2)
+
+
+def SL_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = -s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1)
+    return (x4 - x3, x3 + x4)
 
 
 def SR_exists_W(ops, d, r, tc, s, th):
@@ -1131,14 +4202,14 @@ def SR_inverse_W(ops, d, r, tc, s1, th1):
     return (-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), ops.pi - ops.acos(x0/r))
 
 
-def SR_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def SR_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) - x0*s1*ops.cos(th1) - x0*d*ops.sin(th1)
 
 
-def SR_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def SR_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(-x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -1149,16 +4220,203 @@ def SR_image_entryd_W_branches(ops, d, r, tc, s1):
     return (ops.pi - x1 - x6, ops.pi + x6 - x1)
 
 
-def SR_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def SR_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.sin(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th), ops.pi - ops.asin(x0/r)),)
+
+
+def SR_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
 
 
-def SR_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (ops.pi - x0 - x1, ops.pi + x1 - x0)
+def SR_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_entry_d_W_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SR_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((-ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th), ops.pi - ops.asin(x1)),)
+
+
+def SR_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r - r*ops.cos(th1)
+
+
+def SR_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi - ops.asin(s/r)),)
+
+
+def SR_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r - r*ops.cos(th1)
+
+
+def SR_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((-r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi - ops.asin(s/r)),)
+
+
+def SR_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def SR_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/r + ops.cos(tc))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s - r*ops.sin(tc)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(tc), ops.pi - ops.asin(x0/r)),)
+
+
+def SR_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - r*ops.sin(th1)
+
+
+def SR_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, 5*ops.pi/2)
+
+
+def SR_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = ops.pi/2
+    return ((x0, x1), (-x0, x1))
+
+
+def SR_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def SR_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def SR_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + s
+    x3 = r - d
+    x4 = -ops.pi
+    x5 = (1/(r))
+    x6 = s - x1
+    return ((-x3 - ops.sqrt(x0 - ops.sqr(x2)), -x4 - ops.asin(x2*x5)), (-x3 - ops.sqrt(x0 - ops.sqr(x6)), -x4 - ops.asin(x5*x6)))
+
+
+def SR_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d + r*ops.sin(th1)
+
+
+def SR_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def SR_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x4 = ops.pi - ops.asin(x1/r)
+    return ((-x2 - x3, x4), (x3 - x2, x4))
+
+
+def SR_phi_corner_NE_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def SR_phi_corner_NE_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def SR_phi_corner_NE_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SR_phi_corner_NE_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = s + r*ops.sin(x9)
+    x11 = -ops.pi
+    x12 = (1/(r))
+    x13 = x8 - x5
+    x14 = -x2 - r*ops.sin(x13)
+    return ((-ops.sqrt(x7 - ops.sqr(x10)) + r*ops.cos(x9), -x11 - ops.asin(x10*x12)), (-ops.sqrt(x7 - ops.sqr(x14)) + r*ops.cos(x13), -x11 - ops.asin(x12*x14)))
+
+
+def SR_phi_turn_on_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return ops.sin(tc - th1)
+
+
+def SR_phi_turn_on_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SR_phi_turn_on_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - x1*r)/x0)
+    x4 = ops.pi - ops.asin(x1)
+    return ((x3 - x2, x4), (-x2 - x3, x4))
 
 
 def SR_exists_N(ops, d, r, tc, s, th):
@@ -1183,16 +4441,16 @@ def SR_inverse_N(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), ops.pi - ops.acos(x0/r))
 
 
-def SR_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def SR_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = ops.sin(th1)
     x2 = x0*r
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*s1 - x1*x2 - x2*ops.cos(th1) + 2*x1*s1*r
 
 
-def SR_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def SR_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -1203,14 +4461,20 @@ def SR_image_entryd_N_branches(ops, d, r, tc, s1):
     return (x6 - x5, x5 + x6)
 
 
-def SR_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def SR_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.sin(th), ops.pi - ops.acos(-x0 - d/r)),)
+
+
+def SR_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.sin(th1) - x0*d*ops.cos(th1)
 
 
-def SR_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def SR_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(s1/d)
     x1 = ops.sqr(d)
     x2 = 4*ops.sqr(r)
@@ -1218,6 +4482,221 @@ def SR_image_entry0_N_branches(ops, d, r, tc, s1):
     x4 = (1/ops.sqrt(x1*x2 + x2*x3))
     x5 = ops.acos(-x1*x4 - x3*x4)
     return (ops.pi - x0 - x5, ops.pi + x5 - x0)
+
+
+def SR_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) + r*ops.sin(th), ops.pi - ops.acos(-x0 - d/r)),)
+
+
+def SR_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r - r*ops.cos(th1)
+
+
+def SR_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), ops.pi - ops.acos(1 - d/r)),)
+
+
+def SR_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - r*ops.cos(th1)
+
+
+def SR_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), ops.pi - ops.acos(-1 - d/r)),)
+
+
+def SR_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def SR_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-d/r + ops.cos(tc))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) - r*ops.sin(tc), ops.pi - ops.acos(x0 - d/r)),)
+
+
+def SR_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def SR_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def SR_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = -ops.pi
+    x4 = d/r
+    return ((r - ops.sqrt(x0 - ops.sqr(x2 - d)), -x3 - ops.acos(x1 - x4)), (r - ops.sqrt(x0 - ops.sqr(-x2 - d)), -x3 - ops.acos(-x1 - x4)))
+
+
+def SR_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - r*ops.cos(th1)
+
+
+def SR_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (0, 2*ops.pi)
+
+
+def SR_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = ops.pi - ops.acos(x0*x2 - x2*d)
+    return ((x1 + s, x3), (s - x1, x3))
+
+
+def SR_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def SR_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def SR_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r - d
+    x2 = ops.sqrt(1 - ops.sqr(-x1 - s)/x0)
+    x3 = x2*r
+    x4 = -ops.pi
+    x5 = d/r
+    return ((-x1 - ops.sqrt(x0 - ops.sqr(-x3 - d)), -x4 - ops.acos(-x2 - x5)), (-x1 - ops.sqrt(x0 - ops.sqr(x3 - d)), -x4 - ops.acos(x2 - x5)))
+
+
+def SR_phi_corner_NE_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def SR_phi_corner_NE_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def SR_phi_corner_NE_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SR_phi_corner_NE_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = ops.cos(x9)
+    x11 = -ops.pi
+    x12 = d/r
+    x13 = x8 - x5
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x7 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), -x11 - ops.acos(x10 - x12)), (-x2 - ops.sqrt(x7 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), -x11 - ops.acos(x14 - x12)))
+
+
+def SR_phi_corner_NW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def SR_phi_corner_NW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def SR_phi_corner_NW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SR_phi_corner_NW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + d
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = ops.cos(x9)
+    x11 = -ops.pi
+    x12 = d/r
+    x13 = x8 - x3
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x6 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), -x11 - ops.acos(x10 - x12)), (-x0 - ops.sqrt(x6 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), -x11 - ops.acos(x14 - x12)))
+
+
+def SR_phi_turn_on_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return ops.sin(tc - th1)
+
+
+def SR_phi_turn_on_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SR_phi_turn_on_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = d - x1*r
+    x4 = r*ops.sqrt(1 - ops.sqr(x3)/x0)
+    x5 = (1/(r))
+    x6 = ops.pi - ops.acos(x3*x5 - x5*d)
+    return ((x4 + s - x2, x6), (s - x2 - x4, x6))
 
 
 def SR_turned_S(ops, d, r, tc, s, th):
@@ -1237,33 +4716,196 @@ def SR_inverse_S(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th1), ops.pi - ops.acos(-x1))
 
 
-def SR_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def SR_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def SR_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(-x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 3*ops.pi, x4 - x2 + 3*ops.pi)
+def SR_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
 
 
-def SR_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def SR_phi_entry_0_S_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SR_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d + 2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def SR_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
 
 
-def SR_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = ops.atan2(2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (-x0 - x1 + 3*ops.pi, x1 - x0 + 3*ops.pi)
+def SR_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def SR_phi_entry_d_S_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SR_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def SR_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r - r*ops.cos(th1)
+
+
+def SR_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 3*ops.pi
+    return (x0, x0)
+
+
+def SR_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi),)
+
+
+def SR_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r - r*ops.cos(th1)
+
+
+def SR_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (2*ops.pi, 4*ops.pi)
+
+
+def SR_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 2*ops.pi),)
+
+
+def SR_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return -r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def SR_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(ops.cos(tc))
+    return (-x0 + 3*ops.pi, x0 + 3*ops.pi)
+
+
+def SR_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - 2*r*ops.sin(tc), ops.pi - tc),)
+
+
+def SR_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def SR_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 7*ops.pi/2, x0 + 7*ops.pi/2)
+
+
+def SR_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, x2 + ops.pi/2), (x1, ops.pi/2 - x2))
+
+
+def SR_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d - r*ops.cos(th1)
+
+
+def SR_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 3*ops.pi, x0 + 3*ops.pi)
+
+
+def SR_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((x1 + s, ops.pi + x2), (s - x1, ops.pi - x2))
+
+
+def SR_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def SR_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def SR_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, x1 + 3*ops.pi/2), (x0, -x1 + 3*ops.pi/2))
+
+
+def SR_phi_corner_SW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def SR_phi_corner_SW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def SR_phi_corner_SW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SR_phi_corner_SW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((d, x0 + ops.pi/2), (d, ops.pi/2 - x0))
+
+
+def SR_phi_turn_on_S_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return ops.sin(tc - th1)
+
+
+def SR_phi_turn_on_S_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc + 2*ops.pi,)
+
+
+def SR_phi_turn_on_S_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(-x0)
+    return ((x1 + s, ops.pi + x2), (s - x1, ops.pi - x2))
 
 
 def SR_exists_E(ops, d, r, tc, s, th):
@@ -1288,26 +4930,37 @@ def SR_inverse_E(ops, d, r, tc, s1, th1):
     return (d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), ops.pi - ops.acos(x0/r))
 
 
-def SR_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def SR_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
 
 
-def SR_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = ops.atan2(0, 2*s1*r)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (ops.pi - x0 - x1, ops.pi + x1 - x0)
+def SR_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
 
 
-def SR_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def SR_phi_entry_0_E_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SR_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th), ops.asin(x1)),)
+
+
+def SR_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*d*ops.sin(th1) - x0*s1*ops.cos(th1)
 
 
-def SR_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def SR_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = ops.atan2(x0*d, x0*s1)
     x2 = ops.sqr(d)
@@ -1316,6 +4969,207 @@ def SR_image_entry0_E_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x2*x3 + x3*x4))
     x6 = ops.acos(-x2*x5 - x4*x5)
     return (ops.pi - x1 - x6, ops.pi + x6 - x1)
+
+
+def SR_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.sin(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th), -ops.asin(x0/r)),)
+
+
+def SR_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return s1 - r - r*ops.cos(th1)
+
+
+def SR_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - s1/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((r + ops.sqrt(ops.sqr(r) - ops.sqr(x0)), -ops.asin(x0/r)),)
+
+
+def SR_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return s1 + r - r*ops.cos(th1)
+
+
+def SR_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - s1/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r, -ops.asin(x0/r)),)
+
+
+def SR_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return s1 - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def SR_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/r + ops.cos(tc))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s + r*ops.sin(tc)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(tc), -ops.asin(x0/r)),)
+
+
+def SR_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d - r*ops.sin(th1)
+
+
+def SR_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def SR_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = -ops.asin(x1/r)
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def SR_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def SR_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def SR_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = r*ops.sqrt(1 - ops.sqr(x1)/x0)
+    x3 = d - x2 - s
+    x4 = (1/(r))
+    x5 = x2 + d - s
+    return ((x1 + ops.sqrt(x0 - ops.sqr(x3)), -ops.asin(x3*x4)), (x1 + ops.sqrt(x0 - ops.sqr(x5)), -ops.asin(x4*x5)))
+
+
+def SR_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r + r*ops.sin(th1)
+
+
+def SR_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (-ops.pi/2, 3*ops.pi/2)
+
+
+def SR_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    x1 = -ops.pi/2
+    return ((-x0, x1), (x0, x1))
+
+
+def SR_phi_corner_NW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def SR_phi_corner_NW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def SR_phi_corner_NW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def SR_phi_corner_NW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    x1 = 2*r
+    x2 = ops.atan2(-x0*x1, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(x0)
+    x5 = ops.sqr(r)
+    x6 = 4*x5
+    x7 = ops.acos((-x3 - x4)/ops.sqrt(x3*x6 + x4*x6))
+    x8 = x2 + x7
+    x9 = d - s - r*ops.sin(x8)
+    x10 = (1/(r))
+    x11 = x7 - x2
+    x12 = x0 + r*ops.sin(x11)
+    return ((ops.sqrt(x5 - ops.sqr(x9)) + r*ops.cos(x8), -ops.asin(x10*x9)), (ops.sqrt(x5 - ops.sqr(x12)) + r*ops.cos(x11), -ops.asin(x10*x12)))
+
+
+def SR_phi_corner_SW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def SR_phi_corner_SW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def SR_phi_corner_SW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def SR_phi_corner_SW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d/2 - s/2
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s)/(4*x0))
+    x4 = -ops.asin(x1/r)
+    return ((x2 + x3, x4), (x2 - x3, x4))
+
+
+def SR_phi_turn_on_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return ops.sin(tc - th1)
+
+
+def SR_phi_turn_on_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def SR_phi_turn_on_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - d - x1*r)/x0)
+    x4 = ops.asin(x1)
+    return ((x2 + x3, x4), (x2 - x3, x4))
 
 
 def SR_turned_T(ops, d, r, tc, s, th):
@@ -1347,8 +5201,8 @@ def SR_level_curve_s(ops, d, r, tc, lam, th):
     return d - (-lam - r + x0*d + r*ops.cos(tc - th))/x0
 
 
-def SR_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def SR_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = r*ops.sin(th)
     x1 = 2*d
     x2 = d - s
@@ -1356,8 +5210,20 @@ def SR_curve_corner_NE(ops, d, r, tc, s, th):
     return ops.sqr(x2) + 2*ops.sqr(d) + x0*x1 - x0*x3 - x3*d + x1*r*ops.cos(th)
 
 
-def SR_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def SR_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = d - s
+    x3 = x1 - x0*x2
+    x4 = ops.atan2(x3, -x1)
+    x5 = ops.sqr(d)
+    x6 = ops.acos((-ops.sqr(x2) - 2*x5 + 2*x2*d)/ops.sqrt(ops.sqr(x3) + 4*x5*ops.sqr(r)))
+    return ((s, ops.pi - x4 - x6), (s, ops.pi + x6 - x4))
+
+
+def SR_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = x0*d
     x2 = d - s
@@ -1368,15 +5234,27 @@ def SR_curve_corner_NE_branches(ops, d, r, tc, s):
     return (ops.pi - x4 - x6, ops.pi + x6 - x4)
 
 
-def SR_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def SR_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     x1 = d - s
     return ops.sqr(x1) + ops.sqr(d) + x0*d*ops.cos(th) - x0*x1*ops.sin(th)
 
 
-def SR_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def SR_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = d - s
+    x1 = 2*r
+    x2 = ops.atan2(-x0*x1, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(x0)
+    x5 = 4*ops.sqr(r)
+    x6 = ops.acos((-x3 - x4)/ops.sqrt(x3*x5 + x4*x5))
+    return ((s, ops.pi - x2 - x6), (s, ops.pi + x6 - x2))
+
+
+def SR_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = d - s
     x1 = 2*r
     x2 = ops.atan2(-x0*x1, -x1*d)
@@ -1387,92 +5265,309 @@ def SR_curve_corner_NW_branches(ops, d, r, tc, s):
     return (ops.pi - x2 - x6, ops.pi + x6 - x2)
 
 
-def SR_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def SR_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return d - s - 2*r*ops.sin(th)
 
 
-def SR_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def SR_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def SR_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-(d - s)/(2*r))
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def SR_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def SR_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s - d
+
+
+def SR_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def SR_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s
+
+
+def SR_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def SR_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - ops.pi
+
+
+def SR_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi),)
+
+
+def SR_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th
+
+
+def SR_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 0),)
+
+
+def SR_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def SR_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def SR_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return r - s - r*ops.sin(th)
 
 
-def SR_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def SR_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def SR_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def SR_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def SR_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d - r*ops.cos(th)
 
 
-def SR_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def SR_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def SR_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (ops.pi - x0, ops.pi + x0)
 
 
-def SR_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def SR_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return s + r - d + r*ops.sin(th)
 
 
-def SR_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def SR_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, ops.pi/2 - x0), (s, x0 + ops.pi/2))
+
+
+def SR_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (ops.pi/2 - x0, x0 + ops.pi/2)
 
 
-def SR_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def SR_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return th - ops.pi - tc
+
+
+def SR_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi + tc),)
+
+
+def SR_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return -s + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def SR_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def SR_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r*ops.sin(tc))/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def SR_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r*ops.sin(tc))/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def SR_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def SR_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def SR_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def SR_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r*ops.cos(tc))/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def SR_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r*ops.cos(tc))/r)
     return (ops.pi - x0, ops.pi + x0)
 
 
-def SR_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def SR_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.cos(tc) - r*ops.cos(th)
 
 
-def SR_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def SR_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-ops.cos(tc))
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def SR_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-ops.cos(tc))
     return (ops.pi - x0, ops.pi + x0)
 
 
-def SR_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def SR_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return d - s + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def SR_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def SR_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - d - r*ops.sin(tc))/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def SR_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - d - r*ops.sin(tc))/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def SR_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def SR_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (-r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def SR_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x1*s - x0*r - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def SR_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x0*r + x1*s - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def SR_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = 2*r
+    return (x0*s - x1*ops.sqr(x0) - x1*ops.sqr(ops.cos(tc)),)
+
+
+def SR_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (s*ops.sin(tc),)
+
+
+def SR_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*s
+    return (-x2 - x4, x2 - x4)
+
+
+def SR_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*s
+    return (x2 - x4, -x2 - x4)
+
+
+def SR_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = r*ops.sqr(x0)
+    x2 = ops.cos(tc)
+    x3 = r*ops.sqr(x2)
+    x4 = d - s - r
+    x5 = x2*r*ops.sqrt(1 - ops.sqr(x4)/ops.sqr(r))
+    return (x5 - x1 - x3 + x0*x4 + x0*s, -x1 - x3 - x5 + x0*x4 + x0*s)
+
+
+def SR_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = s - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s
+    return (-x3 - x4, x3 - x4)
+
+
+def SR_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*s
+    return (x3 - x4, -x3 - x4)
+
+
+def SR_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = r*ops.sqr(x0)
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(ops.cos(tc)))
+    return (x2 - x1 + x0*s, -x1 - x2 + x0*s)
+
+
+def SR_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = s - d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s
+    return (-x3 - x4, x3 - x4)
 
 
 def EL_exists_N(ops, d, r, tc, s, th):
@@ -1497,16 +5592,16 @@ def EL_inverse_N(ops, d, r, tc, s1, th1):
     return (d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), ops.pi/2 + ops.acos(x0/r))
 
 
-def EL_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def EL_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     x2 = 2*d
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x1 - x0*d + x2*r*ops.cos(th1)
 
 
-def EL_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def EL_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -1519,21 +5614,203 @@ def EL_image_entry0_N_branches(ops, d, r, tc, s1):
     return (x5 + x8, x8 - x5)
 
 
-def EL_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def EL_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.cos(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def EL_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def EL_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def EL_phi_entry_d_N_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def EL_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((d + ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th), ops.pi/2 - ops.asin(x1)),)
+
+
+def EL_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r + r*ops.sin(th1)
+
+
+def EL_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r, ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 + r*ops.sin(th1)
+
+
+def EL_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + r + ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def EL_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-ops.sin(tc) + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s + r*ops.cos(tc)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(tc), ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r + r*ops.cos(th1)
+
+
+def EL_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, -ops.pi)
+
+
+def EL_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    return ((d - x0, ops.pi), (x0 + d, ops.pi))
+
+
+def EL_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def EL_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def EL_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + d - s
+    x3 = ops.pi/2
+    x4 = (1/(r))
+    x5 = d - x1 - s
+    return ((r + ops.sqrt(x0 - ops.sqr(x2)), x3 + ops.asin(x2*x4)), (r + ops.sqrt(x0 - ops.sqr(x5)), x3 + ops.asin(x4*x5)))
+
+
+def EL_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d - r*ops.cos(th1)
+
+
+def EL_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def EL_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = d - r
+    x3 = d + ops.sqrt(x0 - ops.sqr(x2))
+    x4 = ops.pi/2 + ops.asin(x2/r)
+    return ((x1 + x3, x4), (x3 - x1, x4))
+
+
+def EL_phi_corner_NE_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def EL_phi_corner_NE_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def EL_phi_corner_NE_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def EL_phi_corner_NE_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
     x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = (1/(abs(x1)))
-    x3 = ops.acos(-x2*ops.sqr(s1) - x2*ops.sqr(d) + 2*x2*s1*d)
-    x4 = ops.pi/2 + ops.atan2(0, x1)
-    return (x3 + x4, x4 - x3)
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = d - s + r*ops.sin(x7)
+    x9 = ops.pi/2
+    x10 = (1/(r))
+    x11 = x6 - x3
+    x12 = d - s - r*ops.sin(x11)
+    return ((d + ops.sqrt(x5 - ops.sqr(x8)) - r*ops.cos(x7), x9 + ops.asin(x10*x8)), (d + ops.sqrt(x5 - ops.sqr(x12)) - r*ops.cos(x11), x9 + ops.asin(x10*x12)))
+
+
+def EL_phi_turn_on_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return -ops.sin(tc - th1)
+
+
+def EL_phi_turn_on_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def EL_phi_turn_on_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = r*ops.sqrt(1 - ops.sqr(d - s + x1*r)/x0)
+    x3 = d + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x4 = ops.pi/2 - ops.asin(x1)
+    return ((x3 - x2, x4), (x2 + x3, x4))
 
 
 def EL_exists_W(ops, d, r, tc, s, th):
@@ -1558,14 +5835,14 @@ def EL_inverse_W(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), ops.pi/2 + ops.acos(x0/r))
 
 
-def EL_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def EL_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.cos(th1) + x0*d*ops.sin(th1)
 
 
-def EL_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def EL_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(s1/d)
     x1 = ops.sqr(d)
     x2 = 4*ops.sqr(r)
@@ -1575,15 +5852,21 @@ def EL_image_entry0_W_branches(ops, d, r, tc, s1):
     return (x5 + ops.pi/2 - x0, ops.pi/2 - x0 - x5)
 
 
-def EL_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def EL_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.cos(th), ops.pi/2 + ops.acos(x0 - d/r)),)
+
+
+def EL_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1 + x0*r*ops.sin(th1)
 
 
-def EL_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def EL_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -1592,6 +5875,217 @@ def EL_image_entryd_W_branches(ops, d, r, tc, s1):
     x5 = ops.acos(-x0*x4 - 2*x3*x4 + 2*x4*s1*d)
     x6 = ops.pi/2 + ops.atan(1 - s1/d)
     return (x5 + x6, x6 - x5)
+
+
+def EL_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.cos(th), ops.pi/2 + ops.acos(x0 - d/r)),)
+
+
+def EL_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r + r*ops.sin(th1)
+
+
+def EL_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def EL_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), ops.pi/2 + ops.acos(1 - d/r)),)
+
+
+def EL_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r + r*ops.sin(th1)
+
+
+def EL_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def EL_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), ops.pi/2 + ops.acos(-1 - d/r)),)
+
+
+def EL_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def EL_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.sin(tc) - d/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def EL_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.cos(tc), ops.pi/2 + ops.acos(-x0 - d/r)),)
+
+
+def EL_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def EL_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def EL_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = x1*r
+    x3 = d - r
+    x4 = ops.pi/2
+    x5 = d/r
+    return ((x3 + ops.sqrt(x0 - ops.sqr(x2 - d)), x4 + ops.acos(x1 - x5)), (x3 + ops.sqrt(x0 - ops.sqr(-x2 - d)), x4 + ops.acos(-x1 - x5)))
+
+
+def EL_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r + r*ops.sin(th1)
+
+
+def EL_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (3*ops.pi/2, -ops.pi/2)
+
+
+def EL_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = ops.pi/2 + ops.acos(x0*x2 - x2*d)
+    return ((s - x1, x3), (x1 + s, x3))
+
+
+def EL_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def EL_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def EL_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = ops.pi/2
+    x4 = d/r
+    return ((r + ops.sqrt(x0 - ops.sqr(-x2 - d)), x3 + ops.acos(-x1 - x4)), (r + ops.sqrt(x0 - ops.sqr(x2 - d)), x3 + ops.acos(x1 - x4)))
+
+
+def EL_phi_corner_NE_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def EL_phi_corner_NE_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def EL_phi_corner_NE_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def EL_phi_corner_NE_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = ops.cos(x7)
+    x9 = ops.pi/2
+    x10 = d/r
+    x11 = x6 - x3
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x5 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), x9 + ops.acos(x8 - x10)), (s + ops.sqrt(x5 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), x9 + ops.acos(x12 - x10)))
+
+
+def EL_phi_corner_NW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def EL_phi_corner_NW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def EL_phi_corner_NW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def EL_phi_corner_NW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = ops.cos(x7)
+    x9 = ops.pi/2
+    x10 = d/r
+    x11 = x6 - x1
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x4 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), x9 + ops.acos(x8 - x10)), (s + ops.sqrt(x4 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), x9 + ops.acos(x12 - x10)))
+
+
+def EL_phi_turn_on_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return -ops.sin(tc - th1)
+
+
+def EL_phi_turn_on_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def EL_phi_turn_on_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = d + x1*r
+    x3 = r*ops.sqrt(1 - ops.sqr(x2)/x0)
+    x4 = s + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x5 = (1/(r))
+    x6 = ops.pi/2 + ops.acos(x2*x5 - x5*d)
+    return ((x4 - x3, x6), (x3 + x4, x6))
 
 
 def EL_turned_E(ops, d, r, tc, s, th):
@@ -1611,35 +6105,199 @@ def EL_inverse_E(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th1), ops.pi/2 + ops.acos(x1))
 
 
-def EL_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def EL_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
 
 
-def EL_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = 3*ops.pi/2
-    x1 = ops.atan2(-2*s1*r, 0)
-    x2 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x1 + x2 - x0, x1 - x0 - x2)
+def EL_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 2*ops.pi
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
 
 
-def EL_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def EL_phi_entry_0_E_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def EL_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((2*r*ops.cos(th), ops.pi - th),)
+
+
+def EL_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def EL_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def EL_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 2*ops.pi
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def EL_phi_entry_d_E_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def EL_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d + 2*r*ops.cos(th), ops.pi - th),)
+
+
+def EL_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r + r*ops.sin(th1)
+
+
+def EL_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = -3*ops.pi/2
+    return (x0, x0)
+
+
+def EL_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi/2),)
+
+
+def EL_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r + r*ops.sin(th1)
+
+
+def EL_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (-ops.pi/2, -5*ops.pi/2)
+
+
+def EL_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, -ops.pi/2),)
+
+
+def EL_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def EL_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 3*ops.pi/2
-    x1 = 2*r
-    x2 = x1*d - x1*s1
-    x3 = ops.atan2(x2, 0)
-    x4 = (1/(abs(x2)))
-    x5 = ops.acos(-x4*ops.sqr(s1) - x4*ops.sqr(d) + 2*x4*s1*d)
-    return (x3 + x5 - x0, x3 - x0 - x5)
+    x1 = ops.acos(-ops.sin(tc))
+    return (x1 - x0, -x0 - x1)
+
+
+def EL_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - 2*r*ops.cos(tc), -tc + 2*ops.pi),)
+
+
+def EL_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d + r*ops.cos(th1)
+
+
+def EL_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 2*ops.pi
+    x1 = (1/(r))
+    x2 = ops.acos(-1 + x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def EL_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, ops.pi - x1), (x0, ops.pi + x1))
+
+
+def EL_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d + r*ops.sin(th1)
+
+
+def EL_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 3*ops.pi/2
+    x1 = ops.acos(-1 + d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def EL_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((s - x1, ops.pi/2 - x2), (x1 + s, x2 + ops.pi/2))
+
+
+def EL_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def EL_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def EL_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, -x2), (x1, x2))
+
+
+def EL_phi_corner_SW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def EL_phi_corner_SW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 2*ops.pi
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
+
+
+def EL_phi_corner_SW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def EL_phi_corner_SW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-s/(2*r))
+    return ((0, ops.pi - x0), (0, ops.pi + x0))
+
+
+def EL_phi_turn_on_S_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def EL_phi_turn_on_S_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc - 2*ops.pi,)
+
+
+def EL_phi_turn_on_S_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(x0)
+    return ((s - x1, ops.pi/2 - x2), (x1 + s, x2 + ops.pi/2))
 
 
 def EL_exists_S(ops, d, r, tc, s, th):
@@ -1664,33 +6322,42 @@ def EL_inverse_S(ops, d, r, tc, s1, th1):
     return (ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th1), ops.pi/2 + ops.acos(x0/r))
 
 
-def EL_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def EL_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def EL_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = (1/(abs(x1)))
-    x3 = ops.acos(-x2*ops.sqr(s1) - x2*ops.sqr(d) + 2*x2*s1*d)
-    x4 = ops.pi/2 + ops.atan2(0, x1)
-    return (x3 + x4, x4 - x3)
+def EL_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
 
 
-def EL_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def EL_phi_entry_0_S_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def EL_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((d - ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th), 3*ops.pi/2 + ops.asin(x1)),)
+
+
+def EL_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     x2 = 2*d
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x1 - x0*d - x2*r*ops.cos(th1)
 
 
-def EL_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def EL_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -1701,6 +6368,209 @@ def EL_image_entryd_S_branches(ops, d, r, tc, s1):
     x7 = x6*d
     x8 = ops.pi/2 + ops.atan2(x7, x7 - x6*s1)
     return (x5 + x8, x8 - x5)
+
+
+def EL_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.cos(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th), 3*ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r + r*ops.sin(th1)
+
+
+def EL_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d - r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), 3*ops.pi/2 + ops.asin(s/r)),)
+
+
+def EL_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 + r*ops.sin(th1)
+
+
+def EL_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), 3*ops.pi/2 + ops.asin(s/r)),)
+
+
+def EL_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 + r*ops.sin(tc) + r*ops.sin(th1)
+
+
+def EL_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-ops.sin(tc) + x0*s1 - x0*d)
+    return (x1 + ops.pi/2, ops.pi/2 - x1)
+
+
+def EL_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s - r*ops.cos(tc)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(tc), 3*ops.pi/2 + ops.asin(x0/r)),)
+
+
+def EL_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d + r*ops.cos(th1)
+
+
+def EL_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0, -x0)
+
+
+def EL_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = ops.sqr(r)
+    x2 = d - r
+    x3 = ops.sqrt(x1 - ops.sqr(x2))
+    x4 = r*ops.sqrt(1 - ops.sqr(-x0 - s - r)/x1)
+    x5 = 3*ops.pi/2 + ops.asin(x2/r)
+    return ((-x0 - x3 - x4, x5), (x4 + d - x3, x5))
+
+
+def EL_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def EL_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def EL_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = s - x1
+    x3 = 3*ops.pi/2
+    x4 = (1/(r))
+    x5 = x1 + s
+    return ((r - ops.sqrt(x0 - ops.sqr(x2)), x3 + ops.asin(x2*x4)), (r - ops.sqrt(x0 - ops.sqr(x5)), x3 + ops.asin(x4*x5)))
+
+
+def EL_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - r*ops.cos(th1)
+
+
+def EL_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (2*ops.pi, 0)
+
+
+def EL_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = 2*ops.pi
+    return ((x0 + d, x1), (d - x0, x1))
+
+
+def EL_phi_corner_NW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def EL_phi_corner_NW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def EL_phi_corner_NW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def EL_phi_corner_NW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = 2*r
+    x2 = ops.atan2(-x1*s, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(s)
+    x5 = ops.sqr(r)
+    x6 = 4*x5
+    x7 = ops.acos((-x3 - x4)/ops.sqrt(x3*x6 + x4*x6))
+    x8 = x2 + x7
+    x9 = s - r*ops.sin(x8)
+    x10 = 3*ops.pi/2
+    x11 = (1/(r))
+    x12 = x7 - x2
+    x13 = s + r*ops.sin(x12)
+    return ((-x0 - ops.sqrt(x5 - ops.sqr(x9)) - r*ops.cos(x8), x10 + ops.asin(x11*x9)), (-x0 - ops.sqrt(x5 - ops.sqr(x13)) - r*ops.cos(x12), x10 + ops.asin(x11*x13)))
+
+
+def EL_phi_corner_SW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def EL_phi_corner_SW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def EL_phi_corner_SW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def EL_phi_corner_SW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqr(s)/4
+    x2 = ops.sqrt(x0 - x1)
+    x3 = r*ops.sqrt(1 - x1/x0)
+    x4 = 3*ops.pi/2 + ops.asin(s/(2*r))
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def EL_phi_turn_on_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def EL_phi_turn_on_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def EL_phi_turn_on_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(-s + x1*r)/x0)
+    x4 = 3*ops.pi/2 + ops.asin(x1)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
 
 
 def EL_turned_T(ops, d, r, tc, s, th):
@@ -1730,16 +6600,27 @@ def EL_level_curve_s(ops, d, r, tc, lam, th):
     return -(lam - r + r*ops.cos(tc - th) - d*ops.sin(tc))/ops.cos(tc)
 
 
-def EL_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def EL_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*d
     x1 = x0*r
     x2 = ops.cos(th)
     return ops.sqr(s) + 2*ops.sqr(d) - x0*s - x1*x2 - x1*ops.sin(th) + 2*x2*s*r
 
 
-def EL_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def EL_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.sqr(d)
+    x1 = 2*r
+    x2 = x1*d
+    x3 = x2 - x1*s
+    x4 = ops.acos((-ops.sqr(s) - 2*x0 + 2*s*d)/ops.sqrt(ops.sqr(x3) + 4*x0*ops.sqr(r)))
+    x5 = ops.pi/2 + ops.atan2(x3, -x2)
+    return ((s, x4 + x5), (s, x5 - x4))
+
+
+def EL_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = ops.sqr(d)
     x1 = 2*r
     x2 = x1*d
@@ -1749,14 +6630,25 @@ def EL_curve_corner_NE_branches(ops, d, r, tc, s):
     return (x4 + x5, x5 - x4)
 
 
-def EL_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def EL_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     return ops.sqr(s) + ops.sqr(d) + x0*s*ops.cos(th) - x0*d*ops.sin(th)
 
 
-def EL_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def EL_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.sqr(d)
+    x1 = ops.sqr(s)
+    x2 = 4*ops.sqr(r)
+    x3 = ops.acos((-x0 - x1)/ops.sqrt(x0*x2 + x1*x2))
+    x4 = 2*r
+    x5 = ops.pi/2 + ops.atan2(-x4*s, -x4*d)
+    return ((s, x3 + x5), (s, x5 - x3))
+
+
+def EL_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = ops.sqr(d)
     x1 = ops.sqr(s)
     x2 = 4*ops.sqr(r)
@@ -1766,92 +6658,310 @@ def EL_curve_corner_NW_branches(ops, d, r, tc, s):
     return (x3 + x5, x5 - x3)
 
 
-def EL_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def EL_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return s + 2*r*ops.cos(th)
 
 
-def EL_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def EL_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-s/(2*r))
+    return ((s, x0), (s, -x0))
+
+
+def EL_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-s/(2*r))
     return (x0, -x0)
 
 
-def EL_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def EL_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s
+
+
+def EL_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def EL_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s - d
+
+
+def EL_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def EL_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - ops.pi/2
+
+
+def EL_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi/2),)
+
+
+def EL_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - 3*ops.pi/2
+
+
+def EL_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 3*ops.pi/2),)
+
+
+def EL_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def EL_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def EL_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return s + r - d + r*ops.cos(th)
 
 
-def EL_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def EL_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, x0), (s, -x0))
+
+
+def EL_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (x0, -x0)
 
 
-def EL_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def EL_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d + r*ops.sin(th)
 
 
-def EL_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def EL_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def EL_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def EL_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def EL_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return r - s - r*ops.cos(th)
 
 
-def EL_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def EL_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, ops.pi + x0), (s, ops.pi - x0))
+
+
+def EL_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (ops.pi + x0, ops.pi - x0)
 
 
-def EL_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def EL_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return ops.pi + th - tc
+
+
+def EL_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc - ops.pi),)
+
+
+def EL_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return s - d + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def EL_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def EL_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s + r*ops.cos(tc))/r)
+    return ((s, x0), (s, -x0))
+
+
+def EL_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s + r*ops.cos(tc))/r)
     return (x0, -x0)
 
 
-def EL_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def EL_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def EL_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def EL_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d + r*ops.sin(tc))/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def EL_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d + r*ops.sin(tc))/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def EL_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def EL_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.sin(th) - r*ops.sin(tc)
 
 
-def EL_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def EL_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(ops.sin(tc))
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def EL_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(ops.sin(tc))
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def EL_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def EL_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return s + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def EL_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def EL_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((-s + r*ops.cos(tc))/r)
+    return ((s, x0), (s, -x0))
+
+
+def EL_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((-s + r*ops.cos(tc))/r)
     return (x0, -x0)
+
+
+def EL_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def EL_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*d - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def EL_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*r - x1*s,)
+
+
+def EL_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + x0*r + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*s,)
+
+
+def EL_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = 2*r
+    return (x0*d + x2*ops.sqr(x0) + x2*ops.sqr(x1) - x1*s,)
+
+
+def EL_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (d*ops.sin(tc) - s*ops.cos(tc),)
+
+
+def EL_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3 - x3*s
+    return (x4 - x2, x2 + x4)
+
+
+def EL_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x3*d + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*s - x1*x3
+    return (x2 + x4, x4 - x2)
+
+
+def EL_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x0*d + x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*s
+    return (x2 + x4, x4 - x2)
+
+
+def EL_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d - s + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2 - x1*s
+    return (x4 - x3, x3 + x4)
+
+
+def EL_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*s - x1*x2
+    return (x3 + x4, x4 - x3)
+
+
+def EL_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1))
+    x3 = x1*d + r*ops.sqr(x0) - x0*s
+    return (x2 + x3, x3 - x2)
+
+
+def EL_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = -s + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2 - x1*s
+    return (x4 - x3, x3 + x4)
 
 
 def ER_exists_S(ops, d, r, tc, s, th):
@@ -1876,15 +6986,15 @@ def ER_inverse_S(ops, d, r, tc, s1, th1):
     return (-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th1), -ops.acos(x0/r) + 3*ops.pi/2)
 
 
-def ER_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def ER_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1 + x0*r*ops.cos(th1)
 
 
-def ER_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def ER_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = x0*d
     x2 = ops.atan2(-x1, x1 - x0*s1)
@@ -1897,21 +7007,203 @@ def ER_image_entryd_S_branches(ops, d, r, tc, s1):
     return (-x2 - x8 + 3*ops.pi/2, x8 - x2 + 3*ops.pi/2)
 
 
-def ER_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def ER_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.cos(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th), -ops.asin(x0/r) + 3*ops.pi/2),)
+
+
+def ER_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def ER_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def ER_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def ER_phi_entry_d_S_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((d + ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th), 3*ops.pi/2 + ops.asin(x1)),)
+
+
+def ER_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r - r*ops.sin(th1)
+
+
+def ER_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(s)) - r, -ops.asin(s/r) + 3*ops.pi/2),)
+
+
+def ER_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 - r*ops.sin(th1)
+
+
+def ER_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + r + ops.sqrt(ops.sqr(r) - ops.sqr(s)), -ops.asin(s/r) + 3*ops.pi/2),)
+
+
+def ER_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def ER_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(x0*s1 - x0*d + ops.sin(tc))
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s + r*ops.cos(tc)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(tc), -ops.asin(x0/r) + 3*ops.pi/2),)
+
+
+def ER_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r + r*ops.cos(th1)
+
+
+def ER_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, 3*ops.pi)
+
+
+def ER_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    return ((d - x0, ops.pi), (x0 + d, ops.pi))
+
+
+def ER_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def ER_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + s
+    x3 = -3*ops.pi/2
+    x4 = (1/(r))
+    x5 = s - x1
+    return ((r + ops.sqrt(x0 - ops.sqr(x2)), -x3 - ops.asin(x2*x4)), (r + ops.sqrt(x0 - ops.sqr(x5)), -x3 - ops.asin(x4*x5)))
+
+
+def ER_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d - r*ops.cos(th1)
+
+
+def ER_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def ER_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = d - r
+    x3 = d + ops.sqrt(x0 - ops.sqr(x2))
+    x4 = -ops.asin(x2/r) + 3*ops.pi/2
+    return ((x1 + x3, x4), (x3 - x1, x4))
+
+
+def ER_phi_corner_NE_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def ER_phi_corner_NE_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def ER_phi_corner_NE_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def ER_phi_corner_NE_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
     x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(0, x1)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 3*ops.pi/2, x4 - x2 + 3*ops.pi/2)
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = s + r*ops.sin(x9)
+    x11 = -3*ops.pi/2
+    x12 = (1/(r))
+    x13 = x8 - x5
+    x14 = -x2 - r*ops.sin(x13)
+    return ((d + ops.sqrt(x7 - ops.sqr(x10)) - r*ops.cos(x9), -x11 - ops.asin(x10*x12)), (d + ops.sqrt(x7 - ops.sqr(x14)) - r*ops.cos(x13), -x11 - ops.asin(x12*x14)))
+
+
+def ER_phi_turn_on_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return ops.sin(tc - th1)
+
+
+def ER_phi_turn_on_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def ER_phi_turn_on_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = r*ops.sqrt(1 - ops.sqr(s + x1*r)/x0)
+    x3 = d + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x4 = 3*ops.pi/2 + ops.asin(x1)
+    return ((x3 - x2, x4), (x2 + x3, x4))
 
 
 def ER_exists_W(ops, d, r, tc, s, th):
@@ -1936,16 +7228,16 @@ def ER_inverse_W(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th1), -ops.acos(x0/r) + 3*ops.pi/2)
 
 
-def ER_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def ER_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = 2*d
     x2 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x2 - x0*d - x1*r*ops.sin(th1)
 
 
-def ER_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def ER_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -1956,14 +7248,20 @@ def ER_image_entryd_W_branches(ops, d, r, tc, s1):
     return (x6 - x5, x5 + x6)
 
 
-def ER_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def ER_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.cos(th), -ops.acos(-x0 - d/r) + 3*ops.pi/2),)
+
+
+def ER_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) - x0*s1*ops.cos(th1) - x0*d*ops.sin(th1)
 
 
-def ER_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def ER_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(s1/d)
     x1 = ops.sqr(d)
     x2 = 4*ops.sqr(r)
@@ -1971,6 +7269,221 @@ def ER_image_entry0_W_branches(ops, d, r, tc, s1):
     x4 = (1/ops.sqrt(x1*x2 + x2*x3))
     x5 = ops.acos(-x1*x4 - x3*x4)
     return (-x0 - x5 + 3*ops.pi/2, x5 - x0 + 3*ops.pi/2)
+
+
+def ER_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sin(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.cos(th), -ops.acos(-x0 - d/r) + 3*ops.pi/2),)
+
+
+def ER_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r - r*ops.sin(th1)
+
+
+def ER_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), -ops.acos(1 - d/r) + 3*ops.pi/2),)
+
+
+def ER_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - r*ops.sin(th1)
+
+
+def ER_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), -ops.acos(-1 - d/r) + 3*ops.pi/2),)
+
+
+def ER_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def ER_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-d/r + ops.sin(tc))
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.cos(tc), -ops.acos(x0 - d/r) + 3*ops.pi/2),)
+
+
+def ER_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def ER_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def ER_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = -3*ops.pi/2
+    x4 = d/r
+    return ((r - ops.sqrt(x0 - ops.sqr(x2 - d)), -x3 - ops.acos(x1 - x4)), (r - ops.sqrt(x0 - ops.sqr(-x2 - d)), -x3 - ops.acos(-x1 - x4)))
+
+
+def ER_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - r*ops.sin(th1)
+
+
+def ER_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, 5*ops.pi/2)
+
+
+def ER_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = -ops.acos(x0*x2 - x2*d) + 3*ops.pi/2
+    return ((x1 + s, x3), (s - x1, x3))
+
+
+def ER_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def ER_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def ER_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r - d
+    x2 = ops.sqrt(1 - ops.sqr(-x1 - s)/x0)
+    x3 = x2*r
+    x4 = -3*ops.pi/2
+    x5 = d/r
+    return ((-x1 - ops.sqrt(x0 - ops.sqr(-x3 - d)), -x4 - ops.acos(-x2 - x5)), (-x1 - ops.sqrt(x0 - ops.sqr(x3 - d)), -x4 - ops.acos(x2 - x5)))
+
+
+def ER_phi_corner_NE_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def ER_phi_corner_NE_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def ER_phi_corner_NE_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def ER_phi_corner_NE_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = ops.cos(x9)
+    x11 = -3*ops.pi/2
+    x12 = d/r
+    x13 = x8 - x5
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x7 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), -x11 - ops.acos(x10 - x12)), (-x2 - ops.sqrt(x7 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), -x11 - ops.acos(x14 - x12)))
+
+
+def ER_phi_corner_NW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def ER_phi_corner_NW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def ER_phi_corner_NW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_corner_NW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + d
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = ops.cos(x9)
+    x11 = -3*ops.pi/2
+    x12 = d/r
+    x13 = x8 - x3
+    x14 = ops.cos(x13)
+    return ((s - ops.sqrt(x6 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), -x11 - ops.acos(x10 - x12)), (-x0 - ops.sqrt(x6 - ops.sqr(-d + x14*r)) - r*ops.sin(x13), -x11 - ops.acos(x14 - x12)))
+
+
+def ER_phi_turn_on_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return ops.sin(tc - th1)
+
+
+def ER_phi_turn_on_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def ER_phi_turn_on_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = d - x1*r
+    x4 = r*ops.sqrt(1 - ops.sqr(x3)/x0)
+    x5 = (1/(r))
+    x6 = -ops.acos(x3*x5 - x5*d) + 3*ops.pi/2
+    return ((x4 + s - x2, x6), (s - x2 - x4, x6))
 
 
 def ER_turned_E(ops, d, r, tc, s, th):
@@ -1990,33 +7503,198 @@ def ER_inverse_E(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th1), -ops.acos(-x1) + 3*ops.pi/2)
 
 
-def ER_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def ER_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def ER_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(-x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 3*ops.pi/2, x4 - x2 + 3*ops.pi/2)
+def ER_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
 
 
-def ER_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def ER_phi_entry_0_E_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d - 2*r*ops.cos(th), ops.pi - th),)
+
+
+def ER_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
 
 
-def ER_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = ops.atan2(2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (-x0 - x1 + 3*ops.pi/2, x1 - x0 + 3*ops.pi/2)
+def ER_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def ER_phi_entry_d_E_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def ER_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((-2*r*ops.cos(th), ops.pi - th),)
+
+
+def ER_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r - r*ops.sin(th1)
+
+
+def ER_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 3*ops.pi/2
+    return (x0, x0)
+
+
+def ER_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, -ops.pi/2),)
+
+
+def ER_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r - r*ops.sin(th1)
+
+
+def ER_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, 5*ops.pi/2)
+
+
+def ER_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi/2),)
+
+
+def ER_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return -r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def ER_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(ops.sin(tc))
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + 2*r*ops.cos(tc), -tc),)
+
+
+def ER_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def ER_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def ER_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, x2 - ops.pi), (x1, -ops.pi - x2))
+
+
+def ER_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d - r*ops.sin(th1)
+
+
+def ER_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.pi/2
+    x3 = ops.acos(x0/r)
+    return ((x1 + s, x3 - x2), (s - x1, -x2 - x3))
+
+
+def ER_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d - r*ops.cos(th1)
+
+
+def ER_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def ER_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, x1), (x0, -x1))
+
+
+def ER_phi_corner_SW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def ER_phi_corner_SW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def ER_phi_corner_SW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_corner_SW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((d, x0 - ops.pi), (d, -ops.pi - x0))
+
+
+def ER_phi_turn_on_S_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return ops.sin(tc - th1)
+
+
+def ER_phi_turn_on_S_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def ER_phi_turn_on_S_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sin(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.pi/2
+    x3 = ops.acos(-x0)
+    return ((x1 + s, x3 - x2), (s - x1, -x2 - x3))
 
 
 def ER_exists_N(ops, d, r, tc, s, th):
@@ -2042,33 +7720,42 @@ def ER_inverse_N(ops, d, r, tc, s1, th1):
     return (-x0 - ops.sqrt(ops.sqr(r) - ops.sqr(x1)) - r*ops.cos(th1), -ops.acos(x1/r) + 3*ops.pi/2)
 
 
-def ER_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def ER_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def ER_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(0, x1)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 3*ops.pi/2, x4 - x2 + 3*ops.pi/2)
+def ER_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
 
 
-def ER_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def ER_phi_entry_0_N_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(th)
+    return ((d - ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th), ops.pi/2 - ops.asin(x1)),)
+
+
+def ER_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = ops.sin(th1)
     x2 = x0*r
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*s1 - x1*x2 - x2*ops.cos(th1) + 2*x1*s1*r
 
 
-def ER_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
+def ER_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = x0*d
     x2 = ops.atan2(x1, x1 - x0*s1)
@@ -2079,6 +7766,212 @@ def ER_image_entry0_N_branches(ops, d, r, tc, s1):
     x7 = (1/ops.sqrt(x5*x6 + 4*x3*x4 - x5*s1*d))
     x8 = ops.acos(-x3*x7 - 2*x6*x7 + 2*x7*s1*d)
     return (-x2 - x8 + 3*ops.pi/2, x8 - x2 + 3*ops.pi/2)
+
+
+def ER_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.cos(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def ER_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r - r*ops.sin(th1)
+
+
+def ER_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d - r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def ER_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 - r*ops.sin(th1)
+
+
+def ER_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.pi/2 - ops.asin(x0/r)),)
+
+
+def ER_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 - r*ops.sin(tc) - r*ops.sin(th1)
+
+
+def ER_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(x0*s1 - x0*d + ops.sin(tc))
+    return (-x1 + 3*ops.pi/2, x1 + 3*ops.pi/2)
+
+
+def ER_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = -x0 - s - r*ops.cos(tc)
+    return ((-x0 - ops.sqrt(ops.sqr(r) - ops.sqr(x1)) - r*ops.sin(tc), ops.pi/2 - ops.asin(x1/r)),)
+
+
+def ER_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d + r*ops.cos(th1)
+
+
+def ER_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def ER_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = ops.pi/2 - ops.asin(x1/r)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def ER_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def ER_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def ER_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = d - x1 - s
+    x3 = -ops.pi/2
+    x4 = (1/(r))
+    x5 = x1 + d - s
+    return ((r - ops.sqrt(x0 - ops.sqr(x2)), -x3 - ops.asin(x2*x4)), (r - ops.sqrt(x0 - ops.sqr(x5)), -x3 - ops.asin(x4*x5)))
+
+
+def ER_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - r*ops.cos(th1)
+
+
+def ER_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (0, 2*ops.pi)
+
+
+def ER_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    return ((x0 + d, 0), (d - x0, 0))
+
+
+def ER_phi_corner_NW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def ER_phi_corner_NW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi/2 - x0, x0 + ops.pi/2)
+
+
+def ER_phi_corner_NW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def ER_phi_corner_NW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = d - s
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = -x0 - s - r*ops.sin(x9)
+    x11 = -ops.pi/2
+    x12 = (1/(r))
+    x13 = x8 - x3
+    x14 = x1 + r*ops.sin(x13)
+    return ((-x0 - ops.sqrt(x6 - ops.sqr(x10)) - r*ops.cos(x9), -x11 - ops.asin(x10*x12)), (-x0 - ops.sqrt(x6 - ops.sqr(x14)) - r*ops.cos(x13), -x11 - ops.asin(x12*x14)))
+
+
+def ER_phi_corner_SW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def ER_phi_corner_SW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi/2 - x1, x1 + ops.pi/2)
+
+
+def ER_phi_corner_SW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def ER_phi_corner_SW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d/2 - s/2
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s)/(4*x0))
+    x4 = ops.pi/2 - ops.asin(x1/r)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def ER_phi_turn_on_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return ops.sin(tc - th1)
+
+
+def ER_phi_turn_on_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def ER_phi_turn_on_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = ops.sqr(r)
+    x2 = ops.cos(tc)
+    x3 = ops.sqrt(x1 - x1*ops.sqr(x2))
+    x4 = r*ops.sqrt(1 - ops.sqr(x0 + s + x2*r)/x1)
+    x5 = ops.pi/2 - ops.asin(x2)
+    return ((-x0 - x3 - x4, x5), (x4 + d - x3, x5))
 
 
 def ER_turned_T(ops, d, r, tc, s, th):
@@ -2108,8 +8001,8 @@ def ER_level_curve_s(ops, d, r, tc, lam, th):
     return d + (-lam - r + r*ops.cos(tc - th) - d*ops.sqrt(2)*ops.cos(tc + ops.pi/4))/ops.cos(tc)
 
 
-def ER_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def ER_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*d
     x1 = x0*r
     x2 = ops.cos(th)
@@ -2117,8 +8010,20 @@ def ER_curve_corner_NE(ops, d, r, tc, s, th):
     return ops.sqr(x3) + 2*ops.sqr(d) + x1*ops.sin(th) - x0*x3 - x1*x2 + 2*x2*x3*r
 
 
-def ER_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def ER_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = d - s
+    x3 = x1 - x0*x2
+    x4 = ops.atan2(x3, -x1)
+    x5 = ops.sqr(d)
+    x6 = ops.acos((-ops.sqr(x2) - 2*x5 + 2*x2*d)/ops.sqrt(ops.sqr(x3) + 4*x5*ops.sqr(r)))
+    return ((s, -x4 - x6 + 3*ops.pi/2), (s, x6 - x4 + 3*ops.pi/2))
+
+
+def ER_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = x0*d
     x2 = d - s
@@ -2129,15 +8034,27 @@ def ER_curve_corner_NE_branches(ops, d, r, tc, s):
     return (-x4 - x6 + 3*ops.pi/2, x6 - x4 + 3*ops.pi/2)
 
 
-def ER_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def ER_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     x1 = d - s
     return ops.sqr(x1) + ops.sqr(d) + x0*x1*ops.cos(th) + x0*d*ops.sin(th)
 
 
-def ER_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def ER_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = d - s
+    x1 = 2*r
+    x2 = ops.atan2(-x0*x1, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(x0)
+    x5 = 4*ops.sqr(r)
+    x6 = ops.acos((-x3 - x4)/ops.sqrt(x3*x5 + x4*x5))
+    return ((s, -x2 - x6 + 3*ops.pi/2), (s, x6 - x2 + 3*ops.pi/2))
+
+
+def ER_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = d - s
     x1 = 2*r
     x2 = ops.atan2(-x0*x1, -x1*d)
@@ -2148,92 +8065,317 @@ def ER_curve_corner_NW_branches(ops, d, r, tc, s):
     return (-x2 - x6 + 3*ops.pi/2, x6 - x2 + 3*ops.pi/2)
 
 
-def ER_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def ER_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return d - s + 2*r*ops.cos(th)
 
 
-def ER_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def ER_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def ER_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-(d - s)/(2*r))
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def ER_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def ER_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s - d
+
+
+def ER_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def ER_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s
+
+
+def ER_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def ER_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - 3*ops.pi/2
+
+
+def ER_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 3*ops.pi/2),)
+
+
+def ER_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - ops.pi/2
+
+
+def ER_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi/2),)
+
+
+def ER_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def ER_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def ER_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return r - s + r*ops.cos(th)
 
 
-def ER_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def ER_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def ER_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def ER_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def ER_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d - r*ops.sin(th)
 
 
-def ER_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def ER_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def ER_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def ER_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def ER_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return s + r - d - r*ops.cos(th)
 
 
-def ER_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def ER_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, ops.pi - x0), (s, ops.pi + x0))
+
+
+def ER_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (ops.pi - x0, ops.pi + x0)
 
 
-def ER_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def ER_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return th - ops.pi - tc
+
+
+def ER_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi + tc),)
+
+
+def ER_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return -s + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def ER_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def ER_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s + r*ops.cos(tc))/r)
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def ER_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s + r*ops.cos(tc))/r)
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def ER_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def ER_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.sin(tc) - r*ops.sin(th)
 
 
-def ER_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def ER_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r*ops.sin(tc))/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def ER_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r*ops.sin(tc))/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def ER_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def ER_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.sin(tc) - r*ops.sin(th)
 
 
-def ER_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def ER_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-ops.sin(tc))
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def ER_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-ops.sin(tc))
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def ER_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def ER_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return d - s + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def ER_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def ER_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - d + r*ops.cos(tc))/r)
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def ER_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - d + r*ops.cos(tc))/r)
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def ER_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d - x1*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def ER_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def ER_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d - x0*r - x1*s - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def ER_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x1*d + x1*r - x0*s - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def ER_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = 2*r
+    return (x1*d - x0*s - x2*ops.sqr(x0) - x2*ops.sqr(x1),)
+
+
+def ER_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (d*ops.sin(tc) - s*ops.cos(tc),)
+
+
+def ER_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sin(tc)
+    x3 = r*ops.sqr(x2)
+    x4 = r*ops.sqr(x0)
+    x5 = s - r
+    x6 = x2*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (-x1 - x3 - x4 - x6 + x0*x5 + x2*d, x6 - x1 - x3 - x4 + x0*x5 + x2*d)
+
+
+def ER_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x0*s + x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*d
+    return (-x2 - x4, x2 - x4)
+
+
+def ER_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x1*x3 + x3*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*d
+    return (x2 - x4, -x2 - x4)
+
+
+def ER_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sin(tc)
+    x3 = r*ops.sqr(x2)
+    x4 = r*ops.sqr(x0)
+    x5 = s + x0*r
+    x6 = x2*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (-x1 - x3 - x4 - x6 + x0*x5 + x2*d, x6 - x1 - x3 - x4 + x0*x5 + x2*d)
+
+
+def ER_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*s + x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*d
+    return (-x3 - x4, x3 - x4)
+
+
+def ER_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sin(tc)
+    x3 = r*ops.sqr(x0)
+    x4 = x0*r*ops.sqrt(1 - ops.sqr(x2))
+    return (-x1 - x3 - x4 + x2*d, x4 - x1 - x3 + x2*d)
+
+
+def ER_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = x0*s
+    x2 = ops.sin(tc)
+    x3 = r*ops.sqr(x2)
+    x4 = r*ops.sqr(x0)
+    x5 = s - d + x0*r
+    x6 = x2*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (-x1 - x3 - x4 - x6 + x0*x5 + x2*d, x6 - x1 - x3 - x4 + x0*x5 + x2*d)
 
 
 def NL_exists_W(ops, d, r, tc, s, th):
@@ -2258,15 +8400,15 @@ def NL_inverse_W(ops, d, r, tc, s1, th1):
     return (-ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th1), ops.pi + ops.acos(x0/r))
 
 
-def NL_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def NL_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1 + x0*r*ops.sin(th1)
 
 
-def NL_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def NL_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(s1)
     x1 = ops.sqr(r)
     x2 = 8*x1
@@ -2279,21 +8421,202 @@ def NL_image_entryd_W_branches(ops, d, r, tc, s1):
     return (x5 + x8, x8 - x5)
 
 
-def NL_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def NL_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.sin(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th), ops.pi + ops.asin(x0/r)),)
+
+
+def NL_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def NL_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def NL_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 2*ops.pi, -x1 + 2*ops.pi)
+
+
+def NL_phi_entry_d_W_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((d + ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th), ops.pi - ops.asin(x1)),)
+
+
+def NL_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r - r*ops.cos(th1)
+
+
+def NL_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (ops.pi + x1, ops.pi - x1)
+
+
+def NL_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(s)) - r, ops.pi + ops.asin(s/r)),)
+
+
+def NL_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 - r*ops.cos(th1)
+
+
+def NL_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (ops.pi + x1, ops.pi - x1)
+
+
+def NL_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + r + ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi + ops.asin(s/r)),)
+
+
+def NL_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def NL_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(x0*s1 - x0*d + ops.cos(tc))
+    return (ops.pi + x1, ops.pi - x1)
+
+
+def NL_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s + r*ops.sin(tc)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(tc), ops.pi + ops.asin(x0/r)),)
+
+
+def NL_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r + r*ops.sin(th1)
+
+
+def NL_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (3*ops.pi/2, -ops.pi/2)
+
+
+def NL_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = 3*ops.pi/2
+    return ((d - x0, x1), (x0 + d, x1))
+
+
+def NL_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def NL_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def NL_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + s
+    x3 = (1/(r))
+    x4 = s - x1
+    return ((r + ops.sqrt(x0 - ops.sqr(x2)), ops.pi + ops.asin(x2*x3)), (r + ops.sqrt(x0 - ops.sqr(x4)), ops.pi + ops.asin(x3*x4)))
+
+
+def NL_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d - r*ops.sin(th1)
+
+
+def NL_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def NL_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = d - r
+    x3 = d + ops.sqrt(x0 - ops.sqr(x2))
+    x4 = ops.pi + ops.asin(x2/r)
+    return ((x1 + x3, x4), (x3 - x1, x4))
+
+
+def NL_phi_corner_NE_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def NL_phi_corner_NE_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0 + 2*ops.pi, -x0 + 2*ops.pi)
+
+
+def NL_phi_corner_NE_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NL_phi_corner_NE_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
     x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = (1/(abs(x1)))
-    x3 = ops.acos(-x2*ops.sqr(s1) - x2*ops.sqr(d) + 2*x2*s1*d)
-    x4 = ops.pi + ops.atan2(0, x1)
-    return (x3 + x4, x4 - x3)
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = s + r*ops.sin(x9)
+    x11 = (1/(r))
+    x12 = x8 - x5
+    x13 = -x2 - r*ops.sin(x12)
+    return ((d + ops.sqrt(x7 - ops.sqr(x10)) - r*ops.cos(x9), ops.pi + ops.asin(x10*x11)), (d + ops.sqrt(x7 - ops.sqr(x13)) - r*ops.cos(x12), ops.pi + ops.asin(x11*x13)))
+
+
+def NL_phi_turn_on_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return -ops.sin(tc - th1)
+
+
+def NL_phi_turn_on_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def NL_phi_turn_on_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = r*ops.sqrt(1 - ops.sqr(s + x1*r)/x0)
+    x3 = d + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x4 = ops.pi - ops.asin(x1)
+    return ((x3 - x2, x4), (x2 + x3, x4))
 
 
 def NL_exists_S(ops, d, r, tc, s, th):
@@ -2318,16 +8641,16 @@ def NL_inverse_S(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.sin(th1), ops.pi + ops.acos(x0/r))
 
 
-def NL_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def NL_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     x2 = 2*d
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x1 - x0*d - x2*r*ops.cos(th1)
 
 
-def NL_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def NL_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(1 - s1/d)
     x1 = ops.sqr(s1)
     x2 = ops.sqr(r)
@@ -2338,14 +8661,20 @@ def NL_image_entryd_S_branches(ops, d, r, tc, s1):
     return (ops.pi + x6 - x0, ops.pi - x0 - x6)
 
 
-def NL_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def NL_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.sin(th), ops.pi + ops.acos(-x0 - d/r)),)
+
+
+def NL_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) - x0*s1*ops.sin(th1) - x0*d*ops.cos(th1)
 
 
-def NL_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def NL_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(d)
     x1 = 4*ops.sqr(r)
     x2 = ops.sqr(s1)
@@ -2353,6 +8682,217 @@ def NL_image_entry0_S_branches(ops, d, r, tc, s1):
     x4 = ops.acos(-x0*x3 - x2*x3)
     x5 = ops.pi + ops.atan(s1/d)
     return (x4 + x5, x5 - x4)
+
+
+def NL_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((-ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.sin(th), ops.pi + ops.acos(-x0 - d/r)),)
+
+
+def NL_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r - r*ops.cos(th1)
+
+
+def NL_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def NL_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), ops.pi + ops.acos(1 - d/r)),)
+
+
+def NL_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - r*ops.cos(th1)
+
+
+def NL_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def NL_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), ops.pi + ops.acos(-1 - d/r)),)
+
+
+def NL_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def NL_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-d/r + ops.cos(tc))
+    return (ops.pi + x0, ops.pi - x0)
+
+
+def NL_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    return ((s - ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.sin(tc), ops.pi + ops.acos(x0 - d/r)),)
+
+
+def NL_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def NL_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def NL_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = d/r
+    return ((r - ops.sqrt(x0 - ops.sqr(x2 - d)), ops.pi + ops.acos(x1 - x3)), (r - ops.sqrt(x0 - ops.sqr(-x2 - d)), ops.pi + ops.acos(-x1 - x3)))
+
+
+def NL_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - r*ops.cos(th1)
+
+
+def NL_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (2*ops.pi, 0)
+
+
+def NL_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = ops.pi + ops.acos(x0*x2 - x2*d)
+    return ((x1 + s, x3), (s - x1, x3))
+
+
+def NL_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def NL_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def NL_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r - d
+    x2 = ops.sqrt(1 - ops.sqr(-x1 - s)/x0)
+    x3 = x2*r
+    x4 = d/r
+    return ((-x1 - ops.sqrt(x0 - ops.sqr(-x3 - d)), ops.pi + ops.acos(-x2 - x4)), (-x1 - ops.sqrt(x0 - ops.sqr(x3 - d)), ops.pi + ops.acos(x2 - x4)))
+
+
+def NL_phi_corner_NE_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
+
+
+def NL_phi_corner_NE_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
+
+
+def NL_phi_corner_NE_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NL_phi_corner_NE_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = -s
+    x3 = x2 + d
+    x4 = x1 - x0*x3
+    x5 = ops.atan2(x4, -x1)
+    x6 = ops.sqr(d)
+    x7 = ops.sqr(r)
+    x8 = ops.acos((-ops.sqr(x3) - 2*x6 + 2*x3*d)/ops.sqrt(ops.sqr(x4) + 4*x6*x7))
+    x9 = x5 + x8
+    x10 = ops.cos(x9)
+    x11 = d/r
+    x12 = x8 - x5
+    x13 = ops.cos(x12)
+    return ((s - ops.sqrt(x7 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), ops.pi + ops.acos(x10 - x11)), (-x2 - ops.sqrt(x7 - ops.sqr(-d + x13*r)) - r*ops.sin(x12), ops.pi + ops.acos(x13 - x11)))
+
+
+def NL_phi_corner_NW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def NL_phi_corner_NW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1 + 3*ops.pi/2, -x1 + 3*ops.pi/2)
+
+
+def NL_phi_corner_NW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_corner_NW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + d
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = ops.cos(x9)
+    x11 = d/r
+    x12 = x8 - x3
+    x13 = ops.cos(x12)
+    return ((s - ops.sqrt(x6 - ops.sqr(-d + x10*r)) + r*ops.sin(x9), ops.pi + ops.acos(x10 - x11)), (-x0 - ops.sqrt(x6 - ops.sqr(-d + x13*r)) - r*ops.sin(x12), ops.pi + ops.acos(x13 - x11)))
+
+
+def NL_phi_turn_on_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return -ops.sin(tc - th1)
+
+
+def NL_phi_turn_on_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def NL_phi_turn_on_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = d - x1*r
+    x4 = r*ops.sqrt(1 - ops.sqr(x3)/x0)
+    x5 = (1/(r))
+    x6 = ops.pi + ops.acos(x3*x5 - x5*d)
+    return ((x4 + s - x2, x6), (s - x2 - x4, x6))
 
 
 def NL_turned_N(ops, d, r, tc, s, th):
@@ -2372,33 +8912,201 @@ def NL_inverse_N(ops, d, r, tc, s1, th1):
     return (s1 - ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.sin(th1), ops.pi + ops.acos(-x1))
 
 
-def NL_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def NL_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def NL_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(-x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (x2 + x4 - ops.pi, x2 - ops.pi - x4)
+def NL_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
 
 
-def NL_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def NL_phi_entry_0_N_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d - 2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def NL_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     return ops.sqr(s1) - 2*s1*r*ops.sin(th1)
 
 
-def NL_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = ops.atan2(2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (x0 + x1 - ops.pi, x0 - ops.pi - x1)
+def NL_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s1/(2*r))
+    return (x1 - x0, -x0 - x1)
+
+
+def NL_phi_entry_d_N_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NL_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((-2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def NL_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r - r*ops.cos(th1)
+
+
+def NL_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = -ops.pi
+    return (x0, x0)
+
+
+def NL_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi),)
+
+
+def NL_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r - r*ops.cos(th1)
+
+
+def NL_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (0, -2*ops.pi)
+
+
+def NL_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 0),)
+
+
+def NL_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return -r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def NL_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(ops.cos(tc))
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def NL_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + 2*r*ops.sin(tc), -tc + 3*ops.pi),)
+
+
+def NL_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - s1 + r*ops.sin(th1)
+
+
+def NL_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 3*ops.pi/2
+    x1 = ops.acos(-1 + s1/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def NL_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, -x2 + 3*ops.pi/2), (x1, x2 + 3*ops.pi/2))
+
+
+def NL_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d - r*ops.cos(th1)
+
+
+def NL_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def NL_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((x1 + s, ops.pi - x2), (s - x1, ops.pi + x2))
+
+
+def NL_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return s1 + r - d - r*ops.sin(th1)
+
+
+def NL_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = (1/(r))
+    x2 = ops.acos(-1 + x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def NL_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.acos((d - s - r)/r)
+    return ((x0, ops.pi/2 - x1), (x0, x1 + ops.pi/2))
+
+
+def NL_phi_corner_SW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*s1
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def NL_phi_corner_SW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = 1/(2*r)
+    x2 = ops.acos(x1*d - x1*s1)
+    return (x2 - x0, -x0 - x2)
+
+
+def NL_phi_corner_SW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_corner_SW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((d, -x0 + 3*ops.pi/2), (d, x0 + 3*ops.pi/2))
+
+
+def NL_phi_turn_on_S_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def NL_phi_turn_on_S_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc - 2*ops.pi,)
+
+
+def NL_phi_turn_on_S_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(-x0)
+    return ((x1 + s, ops.pi - x2), (s - x1, ops.pi + x2))
 
 
 def NL_exists_E(ops, d, r, tc, s, th):
@@ -2424,33 +9132,42 @@ def NL_inverse_E(ops, d, r, tc, s1, th1):
     return (-x0 - ops.sqrt(ops.sqr(r) - ops.sqr(x1)) - r*ops.sin(th1), ops.pi + ops.acos(x1/r))
 
 
-def NL_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def NL_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*d
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def NL_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(0, x1)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (x2 + x4 - ops.pi, x2 - ops.pi - x4)
+def NL_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
 
 
-def NL_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def NL_phi_entry_0_E_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((d - ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.cos(th), ops.asin(x1)),)
+
+
+def NL_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = x0*r
     x2 = ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*s1 - x1*x2 - x1*ops.sin(th1) + 2*x2*s1*r
 
 
-def NL_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def NL_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = x0*d
     x2 = ops.atan2(x1, x1 - x0*s1)
@@ -2461,6 +9178,212 @@ def NL_image_entry0_E_branches(ops, d, r, tc, s1):
     x7 = (1/ops.sqrt(x5*x6 + 4*x3*x4 - x5*s1*d))
     x8 = ops.acos(-x3*x7 - 2*x6*x7 + 2*x7*s1*d)
     return (x2 + x8 - ops.pi, x2 - ops.pi - x8)
+
+
+def NL_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.sin(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(th), ops.asin(x0/r)),)
+
+
+def NL_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r - r*ops.cos(th1)
+
+
+def NL_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (x1 - ops.pi, -ops.pi - x1)
+
+
+def NL_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d - r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.asin(x0/r)),)
+
+
+def NL_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 - r*ops.cos(th1)
+
+
+def NL_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (x1 - ops.pi, -ops.pi - x1)
+
+
+def NL_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + r - ops.sqrt(ops.sqr(r) - ops.sqr(x0)), ops.asin(x0/r)),)
+
+
+def NL_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 - r*ops.cos(tc) - r*ops.cos(th1)
+
+
+def NL_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(x0*s1 - x0*d + ops.cos(tc))
+    return (x1 - ops.pi, -ops.pi - x1)
+
+
+def NL_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = -x0 - s - r*ops.sin(tc)
+    return ((-x0 - ops.sqrt(ops.sqr(r) - ops.sqr(x1)) - r*ops.cos(tc), ops.asin(x1/r)),)
+
+
+def NL_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d + r*ops.sin(th1)
+
+
+def NL_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 3*ops.pi/2
+    x1 = ops.acos(-1 + d/r)
+    return (x1 - x0, -x0 - x1)
+
+
+def NL_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d - r
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x4 = ops.asin(x1/r)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def NL_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 - r*ops.cos(th1)
+
+
+def NL_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (x0 - ops.pi, -ops.pi - x0)
+
+
+def NL_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = d - x1 - s
+    x3 = (1/(r))
+    x4 = x1 + d - s
+    return ((r - ops.sqrt(x0 - ops.sqr(x2)), ops.asin(x2*x3)), (r - ops.sqrt(x0 - ops.sqr(x4)), ops.asin(x3*x4)))
+
+
+def NL_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - r*ops.sin(th1)
+
+
+def NL_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, -3*ops.pi/2)
+
+
+def NL_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    x1 = ops.pi/2
+    return ((x0 + d, x1), (d - x0, x1))
+
+
+def NL_phi_corner_NW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.cos(th1)
+
+
+def NL_phi_corner_NW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (x0, -x0)
+
+
+def NL_phi_corner_NW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NL_phi_corner_NW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = d - s
+    x2 = 2*r
+    x3 = ops.atan2(-x1*x2, -x2*d)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(x1)
+    x6 = ops.sqr(r)
+    x7 = 4*x6
+    x8 = ops.acos((-x4 - x5)/ops.sqrt(x4*x7 + x5*x7))
+    x9 = x3 + x8
+    x10 = -x0 - s - r*ops.sin(x9)
+    x11 = (1/(r))
+    x12 = x8 - x3
+    x13 = x1 + r*ops.sin(x12)
+    return ((-x0 - ops.sqrt(x6 - ops.sqr(x10)) - r*ops.cos(x9), ops.asin(x10*x11)), (-x0 - ops.sqrt(x6 - ops.sqr(x13)) - r*ops.cos(x12), ops.asin(x11*x13)))
+
+
+def NL_phi_corner_SW_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*d
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def NL_phi_corner_SW_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (x1, -x1)
+
+
+def NL_phi_corner_SW_E_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NL_phi_corner_SW_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = d/2 - s/2
+    x2 = ops.sqrt(x0 - ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(d - s)/(4*x0))
+    x4 = ops.asin(x1/r)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def NL_phi_turn_on_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return -ops.sin(tc - th1)
+
+
+def NL_phi_turn_on_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc - 2*ops.pi,)
+
+
+def NL_phi_turn_on_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = ops.sqr(r)
+    x2 = ops.sin(tc)
+    x3 = ops.sqrt(x1 - x1*ops.sqr(x2))
+    x4 = r*ops.sqrt(1 - ops.sqr(x0 + s + x2*r)/x1)
+    x5 = ops.asin(x2)
+    return ((-x0 - x3 - x4, x5), (x4 + d - x3, x5))
 
 
 def NL_turned_T(ops, d, r, tc, s, th):
@@ -2490,8 +9413,8 @@ def NL_level_curve_s(ops, d, r, tc, lam, th):
     return d + (lam - r + r*ops.cos(tc - th) + d*ops.sqrt(2)*ops.cos(tc + ops.pi/4))/ops.sin(tc)
 
 
-def NL_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def NL_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = ops.sin(th)
     x1 = 2*d
     x2 = x1*r
@@ -2499,8 +9422,20 @@ def NL_curve_corner_NE(ops, d, r, tc, s, th):
     return ops.sqr(x3) + 2*ops.sqr(d) + x2*ops.cos(th) - x0*x2 - x1*x3 + 2*x0*x3*r
 
 
-def NL_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def NL_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.sqr(d)
+    x1 = d - s
+    x2 = 2*r
+    x3 = x2*d
+    x4 = x3 - x1*x2
+    x5 = ops.acos((-ops.sqr(x1) - 2*x0 + 2*x1*d)/ops.sqrt(ops.sqr(x4) + 4*x0*ops.sqr(r)))
+    x6 = ops.pi + ops.atan2(x4, -x3)
+    return ((s, x5 + x6), (s, x6 - x5))
+
+
+def NL_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = ops.sqr(d)
     x1 = d - s
     x2 = 2*r
@@ -2511,15 +9446,27 @@ def NL_curve_corner_NE_branches(ops, d, r, tc, s):
     return (x5 + x6, x6 - x5)
 
 
-def NL_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def NL_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     x1 = d - s
     return ops.sqr(x1) + ops.sqr(d) + x0*x1*ops.sin(th) + x0*d*ops.cos(th)
 
 
-def NL_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def NL_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.sqr(d)
+    x1 = d - s
+    x2 = ops.sqr(x1)
+    x3 = 4*ops.sqr(r)
+    x4 = ops.acos((-x0 - x2)/ops.sqrt(x0*x3 + x2*x3))
+    x5 = 2*r
+    x6 = ops.pi + ops.atan2(-x1*x5, -x5*d)
+    return ((s, x4 + x6), (s, x6 - x4))
+
+
+def NL_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = ops.sqr(d)
     x1 = d - s
     x2 = ops.sqr(x1)
@@ -2530,92 +9477,320 @@ def NL_curve_corner_NW_branches(ops, d, r, tc, s):
     return (x4 + x6, x6 - x4)
 
 
-def NL_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def NL_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return d - s + 2*r*ops.sin(th)
 
 
-def NL_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def NL_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-(d - s)/(2*r))
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def NL_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-(d - s)/(2*r))
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def NL_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def NL_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s - d
+
+
+def NL_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def NL_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s
+
+
+def NL_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def NL_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - ops.pi
+
+
+def NL_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi),)
+
+
+def NL_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - 2*ops.pi
+
+
+def NL_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 2*ops.pi),)
+
+
+def NL_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def NL_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def NL_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return r - s + r*ops.sin(th)
 
 
-def NL_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def NL_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def NL_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def NL_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def NL_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d - r*ops.cos(th)
 
 
-def NL_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def NL_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, ops.pi + x0), (s, ops.pi - x0))
+
+
+def NL_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (ops.pi + x0, ops.pi - x0)
 
 
-def NL_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def NL_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return s + r - d - r*ops.sin(th)
 
 
-def NL_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def NL_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, x0 + 3*ops.pi/2), (s, -x0 + 3*ops.pi/2))
+
+
+def NL_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (x0 + 3*ops.pi/2, -x0 + 3*ops.pi/2)
 
 
-def NL_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def NL_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return ops.pi + th - tc
+
+
+def NL_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc - ops.pi),)
+
+
+def NL_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return -s + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def NL_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def NL_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s + r*ops.sin(tc))/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def NL_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s + r*ops.sin(tc))/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
 
 
-def NL_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def NL_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.cos(tc) - r*ops.cos(th)
 
 
-def NL_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def NL_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r*ops.cos(tc))/r)
+    return ((s, ops.pi + x0), (s, ops.pi - x0))
+
+
+def NL_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r*ops.cos(tc))/r)
     return (ops.pi + x0, ops.pi - x0)
 
 
-def NL_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def NL_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.cos(tc) - r*ops.cos(th)
 
 
-def NL_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def NL_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-ops.cos(tc))
+    return ((s, ops.pi + x0), (s, ops.pi - x0))
+
+
+def NL_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-ops.cos(tc))
     return (ops.pi + x0, ops.pi - x0)
 
 
-def NL_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def NL_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return d - s + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def NL_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def NL_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - d + r*ops.sin(tc))/r)
+    return ((s, x0 + ops.pi/2), (s, ops.pi/2 - x0))
+
+
+def NL_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - d + r*ops.sin(tc))/r)
     return (x0 + ops.pi/2, ops.pi/2 - x0)
+
+
+def NL_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*d - x0*r*ops.sin(th) - x1*r*ops.cos(th),)
+
+
+def NL_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (r*ops.sqr(x0) + r*ops.sqr(x1) - x0*d - x0*r*ops.cos(th) - x1*r*ops.sin(th),)
+
+
+def NL_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x0*r + x1*s + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*d,)
+
+
+def NL_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*s + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*d - x1*r,)
+
+
+def NL_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = 2*r
+    return (x0*s + x2*ops.sqr(x0) + x2*ops.sqr(x1) - x1*d,)
+
+
+def NL_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (s*ops.sin(tc) - d*ops.cos(tc),)
+
+
+def NL_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = x1*d
+    x3 = ops.sqr(x0)
+    x4 = ops.sqr(x1)
+    x5 = s - r
+    x6 = x0*x5
+    x7 = x1*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (x7 - x2 - x6 + x0*s + x3*r + x4*r, -x2 - x6 - x7 + x0*s + x3*r + x4*r)
+
+
+def NL_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x0*s + x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*d
+    return (x2 + x4, x4 - x2)
+
+
+def NL_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x1*x3 + x3*s + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*d
+    return (x4 - x2, x2 + x4)
+
+
+def NL_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = x1*d
+    x3 = ops.sqr(x0)
+    x4 = ops.sqr(x1)
+    x5 = s + x0*r
+    x6 = x0*x5
+    x7 = x1*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (x7 - x2 - x6 + x0*s + x3*r + x4*r, -x2 - x6 - x7 + x0*s + x3*r + x4*r)
+
+
+def NL_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d - x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*s + x1*x2 + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*d
+    return (x3 + x4, x4 - x3)
+
+
+def NL_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = x1*d
+    x3 = ops.sqr(x0)
+    x4 = x0*r*ops.sqrt(1 - ops.sqr(x1))
+    return (x4 - x2 + x0*s + x3*r, -x2 - x4 + x0*s + x3*r)
+
+
+def NL_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = x1*d
+    x3 = ops.sqr(x0)
+    x4 = ops.sqr(x1)
+    x5 = s - d + x0*r
+    x6 = x0*x5
+    x7 = x1*r*ops.sqrt(1 - ops.sqr(x5)/ops.sqr(r))
+    return (x7 - x2 - x6 + x0*s + x3*r + x4*r, -x2 - x6 - x7 + x0*s + x3*r + x4*r)
 
 
 def NR_exists_E(ops, d, r, tc, s, th):
@@ -2640,16 +9815,16 @@ def NR_inverse_E(ops, d, r, tc, s1, th1):
     return (d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), -ops.acos(x0/r) + 2*ops.pi)
 
 
-def NR_image_entry0_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=0."""
+def NR_phi_entry_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = 2*d
     x2 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x2 - x0*d + x1*r*ops.sin(th1)
 
 
-def NR_image_entry0_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def NR_phi_entry_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = x0*d
     x2 = ops.atan2(-x1, x1 - x0*s1)
@@ -2662,21 +9837,203 @@ def NR_image_entry0_E_branches(ops, d, r, tc, s1):
     return (-x2 - x8, x8 - x2)
 
 
-def NR_image_entryd_E(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through E comes from the entry corner s=d."""
+def NR_phi_entry_0_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d - r*ops.sin(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th), -ops.asin(x0/r)),)
+
+
+def NR_phi_entry_d_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def NR_image_entryd_E_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through E (rad) of C paths from that entry end."""
+def NR_phi_entry_d_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-ops.pi - x1, x1 - ops.pi)
+
+
+def NR_phi_entry_d_E_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NR_phi_entry_d_E_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((d + ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th), ops.asin(x1)),)
+
+
+def NR_phi_heading_0_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r + r*ops.cos(th1)
+
+
+def NR_phi_heading_0_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (-x1, x1)
+
+
+def NR_phi_heading_0_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r, -ops.asin(x0/r)),)
+
+
+def NR_phi_heading_pi_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 + r*ops.cos(th1)
+
+
+def NR_phi_heading_pi_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (-x1, x1)
+
+
+def NR_phi_heading_pi_E_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s
+    return ((d + r + ops.sqrt(ops.sqr(r) - ops.sqr(x0)), -ops.asin(x0/r)),)
+
+
+def NR_phi_tie_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def NR_phi_tie_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-ops.cos(tc) + x0*s1 - x0*d)
+    return (-x1, x1)
+
+
+def NR_phi_tie_E_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - s + r*ops.sin(tc)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(tc), -ops.asin(x0/r)),)
+
+
+def NR_phi_tangent_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r + r*ops.sin(th1)
+
+
+def NR_phi_tangent_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (-ops.pi/2, 3*ops.pi/2)
+
+
+def NR_phi_tangent_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(d - s - r)/ops.sqr(r))
+    x1 = -ops.pi/2
+    return ((d - x0, x1), (x0 + d, x1))
+
+
+def NR_phi_tangent_N_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def NR_phi_tangent_N_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0, x0)
+
+
+def NR_phi_tangent_N_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = x1 + d - s
+    x3 = (1/(r))
+    x4 = d - x1 - s
+    return ((r + ops.sqrt(x0 - ops.sqr(x2)), -ops.asin(x2*x3)), (r + ops.sqrt(x0 - ops.sqr(x4)), -ops.asin(x3*x4)))
+
+
+def NR_phi_tangent_W_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - d - r*ops.sin(th1)
+
+
+def NR_phi_tangent_W_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-1 + d/r)
+    return (-x0 - x1, x1 - x0)
+
+
+def NR_phi_tangent_W_E_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = d - r
+    x3 = d + ops.sqrt(x0 - ops.sqr(x2))
+    x4 = -ops.asin(x2/r)
+    return ((x1 + x3, x4), (x3 - x1, x4))
+
+
+def NR_phi_corner_NE_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def NR_phi_corner_NE_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-ops.pi - x0, x0 - ops.pi)
+
+
+def NR_phi_corner_NE_E_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through E: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NR_phi_corner_NE_E_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
     x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(0, x1)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4, x4 - x2)
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = d - s + r*ops.sin(x7)
+    x9 = (1/(r))
+    x10 = x6 - x3
+    x11 = d - s - r*ops.sin(x10)
+    return ((d + ops.sqrt(x5 - ops.sqr(x8)) - r*ops.cos(x7), -ops.asin(x8*x9)), (d + ops.sqrt(x5 - ops.sqr(x11)) - r*ops.cos(x10), -ops.asin(x11*x9)))
+
+
+def NR_phi_turn_on_E_E(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through E of the Theta family 'turn_on_E' (the turn completes exactly on x = d)."""
+    return ops.sin(tc - th1)
+
+
+def NR_phi_turn_on_E_E_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_E' through E, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc - 2*ops.pi,)
+
+
+def NR_phi_turn_on_E_E_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_E' through E, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = r*ops.sqrt(1 - ops.sqr(d - s + x1*r)/x0)
+    x3 = d + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x4 = ops.asin(x1)
+    return ((x3 - x2, x4), (x2 + x3, x4))
 
 
 def NR_exists_S(ops, d, r, tc, s, th):
@@ -2701,14 +10058,14 @@ def NR_inverse_S(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), -ops.acos(x0/r) + 2*ops.pi)
 
 
-def NR_image_entry0_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=0."""
+def NR_phi_entry_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*r
     return ops.sqr(s1) + ops.sqr(d) + x0*s1*ops.sin(th1) + x0*d*ops.cos(th1)
 
 
-def NR_image_entry0_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def NR_phi_entry_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.sqr(d)
     x1 = 4*ops.sqr(r)
     x2 = ops.sqr(s1)
@@ -2718,15 +10075,21 @@ def NR_image_entry0_S_branches(ops, d, r, tc, s1):
     return (x5 - x4, x4 + x5)
 
 
-def NR_image_entryd_S(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through S comes from the entry corner s=d."""
+def NR_phi_entry_0_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.sin(th), -ops.acos(x0 - d/r) + 2*ops.pi),)
+
+
+def NR_phi_entry_d_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1 + x0*r*ops.cos(th1)
 
 
-def NR_image_entryd_S_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through S (rad) of C paths from that entry end."""
+def NR_phi_entry_d_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = ops.atan(1 - s1/d)
     x1 = ops.sqr(s1)
     x2 = ops.sqr(r)
@@ -2735,6 +10098,217 @@ def NR_image_entryd_S_branches(ops, d, r, tc, s1):
     x5 = (1/ops.sqrt(x3*x4 + 4*x1*x2 - x3*s1*d))
     x6 = ops.acos(-x1*x5 - 2*x4*x5 + 2*x5*s1*d)
     return (-x0 - x6 + 2*ops.pi, x6 - x0 + 2*ops.pi)
+
+
+def NR_phi_entry_d_S_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.cos(th)
+    return ((d + ops.sqrt(ops.sqr(r) - ops.sqr(-d + x0*r)) + r*ops.sin(th), -ops.acos(x0 - d/r) + 2*ops.pi),)
+
+
+def NR_phi_heading_0_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - r + r*ops.cos(th1)
+
+
+def NR_phi_heading_0_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(1 - d/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_heading_0_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(r - d)), -ops.acos(1 - d/r) + 2*ops.pi),)
+
+
+def NR_phi_heading_pi_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r + r*ops.cos(th1)
+
+
+def NR_phi_heading_pi_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 - d/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_heading_pi_S_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - r)), -ops.acos(-1 - d/r) + 2*ops.pi),)
+
+
+def NR_phi_tie_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def NR_phi_tie_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc) - d/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_tie_S_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    return ((s + ops.sqrt(ops.sqr(r) - ops.sqr(-d - x0*r)) - r*ops.sin(tc), -ops.acos(-x0 - d/r) + 2*ops.pi),)
+
+
+def NR_phi_tangent_E_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def NR_phi_tangent_E_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def NR_phi_tangent_E_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(d - s - r)/x0)
+    x2 = x1*r
+    x3 = d - r
+    x4 = -2*ops.pi
+    x5 = d/r
+    return ((x3 + ops.sqrt(x0 - ops.sqr(x2 - d)), -x4 - ops.acos(x1 - x5)), (x3 + ops.sqrt(x0 - ops.sqr(-x2 - d)), -x4 - ops.acos(-x1 - x5)))
+
+
+def NR_phi_tangent_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r + r*ops.cos(th1)
+
+
+def NR_phi_tangent_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, 3*ops.pi)
+
+
+def NR_phi_tangent_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = (1/(r))
+    x3 = -ops.acos(x0*x2 - x2*d) + 2*ops.pi
+    return ((s - x1, x3), (x1 + s, x3))
+
+
+def NR_phi_tangent_W_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def NR_phi_tangent_W_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def NR_phi_tangent_W_S_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqrt(1 - ops.sqr(s - r)/x0)
+    x2 = x1*r
+    x3 = -2*ops.pi
+    x4 = d/r
+    return ((r + ops.sqrt(x0 - ops.sqr(-x2 - d)), -x3 - ops.acos(-x1 - x4)), (r + ops.sqrt(x0 - ops.sqr(x2 - d)), -x3 - ops.acos(x1 - x4)))
+
+
+def NR_phi_corner_NE_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NE' (the circle passes through the corner (d, d))."""
+    x0 = 2*d
+    x1 = r*ops.sin(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
+
+
+def NR_phi_corner_NE_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NE' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def NR_phi_corner_NE_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NE' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NR_phi_corner_NE_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NE' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.sqr(r)
+    x6 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*x5))
+    x7 = x3 + x6
+    x8 = ops.cos(x7)
+    x9 = -2*ops.pi
+    x10 = d/r
+    x11 = x6 - x3
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x5 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), -x9 - ops.acos(x8 - x10)), (s + ops.sqrt(x5 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), -x9 - ops.acos(x12 - x10)))
+
+
+def NR_phi_corner_NW_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def NR_phi_corner_NW_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def NR_phi_corner_NW_S_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through S: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NR_phi_corner_NW_S_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = ops.sqr(r)
+    x5 = 4*x4
+    x6 = ops.acos((-x2 - x3)/ops.sqrt(x2*x5 + x3*x5))
+    x7 = x1 + x6
+    x8 = ops.cos(x7)
+    x9 = -2*ops.pi
+    x10 = d/r
+    x11 = x6 - x1
+    x12 = ops.cos(x11)
+    return ((s + ops.sqrt(x4 - ops.sqr(-d + x8*r)) - r*ops.sin(x7), -x9 - ops.acos(x8 - x10)), (s + ops.sqrt(x4 - ops.sqr(-d + x12*r)) + r*ops.sin(x11), -x9 - ops.acos(x12 - x10)))
+
+
+def NR_phi_turn_on_N_S(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through S of the Theta family 'turn_on_N' (the turn completes exactly on y = d)."""
+    return ops.sin(tc - th1)
+
+
+def NR_phi_turn_on_N_S_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_N' through S, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def NR_phi_turn_on_N_S_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_N' through S, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.cos(tc)
+    x2 = d + x1*r
+    x3 = r*ops.sqrt(1 - ops.sqr(x2)/x0)
+    x4 = s + ops.sqrt(x0 - x0*ops.sqr(x1))
+    x5 = (1/(r))
+    x6 = -ops.acos(x2*x5 - x5*d) + 2*ops.pi
+    return ((x4 - x3, x6), (x3 + x4, x6))
 
 
 def NR_turned_N(ops, d, r, tc, s, th):
@@ -2754,33 +10328,195 @@ def NR_inverse_N(ops, d, r, tc, s1, th1):
     return (s1 + ops.sqrt(x0 - x0*ops.sqr(x1)) + r*ops.sin(th1), -ops.acos(x1) + 2*ops.pi)
 
 
-def NR_image_entry0_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=0."""
+def NR_phi_entry_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_0' (the entry side's end u = 0)."""
     return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
 
 
-def NR_image_entry0_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = ops.atan2(-2*s1*r, 0)
-    x1 = ops.acos(-ops.sqr(s1)/(2*r*abs(s1)))
-    return (-x0 - x1 + 2*ops.pi, x1 - x0 + 2*ops.pi)
+def NR_phi_entry_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
 
 
-def NR_image_entryd_N(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through N comes from the entry corner s=d."""
+def NR_phi_entry_0_N_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NR_phi_entry_0_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def NR_phi_entry_d_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*d
     x1 = r*ops.sin(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*s1 + 2*x1*s1
 
 
-def NR_image_entryd_N_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through N (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(x1, 0)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 2*ops.pi, x4 - x2 + 2*ops.pi)
+def NR_phi_entry_d_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def NR_phi_entry_d_N_position(ops, d, r, tc):
+    """Phi curve 'entry_d' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NR_phi_entry_d_N_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    return ((d + 2*r*ops.sin(th), -th + 2*ops.pi),)
+
+
+def NR_phi_heading_0_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return -r + r*ops.cos(th1)
+
+
+def NR_phi_heading_0_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 2*ops.pi
+    return (x0, x0)
+
+
+def NR_phi_heading_0_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, 0),)
+
+
+def NR_phi_heading_pi_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return r + r*ops.cos(th1)
+
+
+def NR_phi_heading_pi_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi, 3*ops.pi)
+
+
+def NR_phi_heading_pi_N_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s, ops.pi),)
+
+
+def NR_phi_tie_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def NR_phi_tie_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-ops.cos(tc))
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_tie_N_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((s - 2*r*ops.sin(tc), ops.pi - tc),)
+
+
+def NR_phi_tangent_E_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return s1 + r - d + r*ops.sin(th1)
+
+
+def NR_phi_tangent_E_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*d - x0*s1)
+    return (-x1 + 5*ops.pi/2, x1 + 5*ops.pi/2)
+
+
+def NR_phi_tangent_E_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s - 2*r + 2*d
+    x1 = ops.pi/2
+    x2 = ops.acos((d - s - r)/r)
+    return ((x0, x2 - x1), (x0, -x1 - x2))
+
+
+def NR_phi_tangent_N_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - d + r*ops.cos(th1)
+
+
+def NR_phi_tangent_N_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_tangent_N_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = d - r
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0)/ops.sqr(r))
+    x2 = ops.acos(x0/r)
+    return ((s - x1, x2), (x1 + s, -x2))
+
+
+def NR_phi_tangent_W_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - s1 - r*ops.sin(th1)
+
+
+def NR_phi_tangent_W_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
+
+
+def NR_phi_tangent_W_N_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -s
+    x1 = x0 + 2*r
+    x2 = ops.acos((-x0 - r)/r)
+    return ((x1, x2 + ops.pi/2), (x1, ops.pi/2 - x2))
+
+
+def NR_phi_corner_SW_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    return ops.sqr(s1) + 2*s1*r*ops.sin(th1)
+
+
+def NR_phi_corner_SW_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def NR_phi_corner_SW_N_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through N: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NR_phi_corner_SW_N_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.pi/2
+    x1 = ops.acos(-s/(2*r))
+    return ((0, x1 - x0), (0, -x0 - x1))
+
+
+def NR_phi_turn_on_S_N(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through N of the Theta family 'turn_on_S' (the turn completes exactly on y = 0)."""
+    return ops.sin(tc - th1)
+
+
+def NR_phi_turn_on_S_N_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_S' through N, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def NR_phi_turn_on_S_N_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_S' through N, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.cos(tc)
+    x1 = 2*r*ops.sqrt(1 - ops.sqr(x0))
+    x2 = ops.acos(x0)
+    return ((s - x1, x2), (x1 + s, -x2))
 
 
 def NR_exists_W(ops, d, r, tc, s, th):
@@ -2805,33 +10541,42 @@ def NR_inverse_W(ops, d, r, tc, s1, th1):
     return (ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.sin(th1), -ops.acos(x0/r) + 2*ops.pi)
 
 
-def NR_image_entry0_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=0."""
+def NR_phi_entry_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_0' (the entry side's end u = 0)."""
     x0 = 2*s1
     x1 = r*ops.cos(th1)
     return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
 
 
-def NR_image_entry0_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
-    x0 = 2*r
-    x1 = x0*d - x0*s1
-    x2 = ops.atan2(0, x1)
-    x3 = (1/(abs(x1)))
-    x4 = ops.acos(-x3*ops.sqr(s1) - x3*ops.sqr(d) + 2*x3*s1*d)
-    return (-x2 - x4 + 2*ops.pi, x4 - x2 + 2*ops.pi)
+def NR_phi_entry_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
 
 
-def NR_image_entryd_W(ops, d, r, tc, s1, th1):
-    """Phi curve, implicit: zero iff the C exit (s1, th1) through W comes from the entry corner s=d."""
+def NR_phi_entry_0_W_position(ops, d, r, tc):
+    """Phi curve 'entry_0' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NR_phi_entry_0_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(th)
+    return ((d - ops.sqrt(x0 - x0*ops.sqr(x1)) - r*ops.cos(th), ops.pi - ops.asin(x1)),)
+
+
+def NR_phi_entry_d_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'entry_d' (the entry side's end u = d)."""
     x0 = 2*s1
     x1 = 2*d
     x2 = r*ops.cos(th1)
     return ops.sqr(s1) + 2*ops.sqr(d) + x1*x2 - x0*x2 - x0*d - x1*r*ops.sin(th1)
 
 
-def NR_image_entryd_W_branches(ops, d, r, tc, s1):
-    """Phi curve branches: exit headings through W (rad) of C paths from that entry end."""
+def NR_phi_entry_d_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'entry_d' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
     x0 = 2*r
     x1 = x0*d
     x2 = ops.atan2(x1, x1 - x0*s1)
@@ -2842,6 +10587,209 @@ def NR_image_entryd_W_branches(ops, d, r, tc, s1):
     x7 = (1/ops.sqrt(x5*x6 + 4*x3*x4 - x5*s1*d))
     x8 = ops.acos(-x3*x7 - 2*x6*x7 + 2*x7*s1*d)
     return (-x2 - x8 + 2*ops.pi, x8 - x2 + 2*ops.pi)
+
+
+def NR_phi_entry_d_W_param(ops, d, r, tc, th):
+    """Phi curve 'entry_d' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter th."""
+    x0 = d + r*ops.sin(th)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) - r*ops.cos(th), ops.pi - ops.asin(x0/r)),)
+
+
+def NR_phi_heading_0_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_0' (the entry heading is parallel to the entry side (ph = 0))."""
+    return d - s1 - r + r*ops.cos(th1)
+
+
+def NR_phi_heading_0_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_0' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(1 + x0*s1 - x0*d)
+    return (-x1 + 2*ops.pi, x1 + 2*ops.pi)
+
+
+def NR_phi_heading_0_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_0' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d - r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi - ops.asin(s/r)),)
+
+
+def NR_phi_heading_pi_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'heading_pi' (the entry heading is parallel to the entry side (ph = pi))."""
+    return d + r - s1 + r*ops.cos(th1)
+
+
+def NR_phi_heading_pi_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'heading_pi' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-1 + x0*s1 - x0*d)
+    return (-x1 + 2*ops.pi, x1 + 2*ops.pi)
+
+
+def NR_phi_heading_pi_W_param(ops, d, r, tc, s):
+    """Phi curve 'heading_pi' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    return ((d + r - ops.sqrt(ops.sqr(r) - ops.sqr(s)), ops.pi - ops.asin(s/r)),)
+
+
+def NR_phi_tie_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tie' (the heading error is exactly 180 degrees (ph = tcc - pi))."""
+    return d - s1 + r*ops.cos(tc) + r*ops.cos(th1)
+
+
+def NR_phi_tie_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tie' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = (1/(r))
+    x1 = ops.acos(-ops.cos(tc) + x0*s1 - x0*d)
+    return (-x1 + 2*ops.pi, x1 + 2*ops.pi)
+
+
+def NR_phi_tie_W_param(ops, d, r, tc, s):
+    """Phi curve 'tie' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = s - r*ops.sin(tc)
+    return ((d - ops.sqrt(ops.sqr(r) - ops.sqr(x0)) + r*ops.cos(tc), ops.pi - ops.asin(x0/r)),)
+
+
+def NR_phi_tangent_E_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_E' (the circle touches the side x = d)."""
+    return r - d + r*ops.sin(th1)
+
+
+def NR_phi_tangent_E_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_E' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + d/r)
+    return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def NR_phi_tangent_E_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_E' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = ops.sqr(r)
+    x2 = d - r
+    x3 = ops.sqrt(x1 - ops.sqr(x2))
+    x4 = r*ops.sqrt(1 - ops.sqr(-x0 - s - r)/x1)
+    x5 = ops.pi - ops.asin(x2/r)
+    return ((-x0 - x3 - x4, x5), (x4 + d - x3, x5))
+
+
+def NR_phi_tangent_N_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_N' (the circle touches the far side y = d)."""
+    return r - s1 + r*ops.cos(th1)
+
+
+def NR_phi_tangent_N_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_N' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-1 + s1/r)
+    return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
+
+
+def NR_phi_tangent_N_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_N' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = r*ops.sqrt(1 - ops.sqr(d - r)/x0)
+    x2 = s - x1
+    x3 = -ops.pi
+    x4 = (1/(r))
+    x5 = x1 + s
+    return ((r - ops.sqrt(x0 - ops.sqr(x2)), -x3 - ops.asin(x2*x4)), (r - ops.sqrt(x0 - ops.sqr(x5)), -x3 - ops.asin(x4*x5)))
+
+
+def NR_phi_tangent_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'tangent_W' (the circle touches the side x = 0)."""
+    return r - r*ops.sin(th1)
+
+
+def NR_phi_tangent_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'tangent_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (ops.pi/2, 5*ops.pi/2)
+
+
+def NR_phi_tangent_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'tangent_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = r*ops.sqrt(1 - ops.sqr(s - r)/ops.sqr(r))
+    x1 = ops.pi/2
+    return ((x0 + d, x1), (d - x0, x1))
+
+
+def NR_phi_corner_NW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_NW' (the circle passes through the corner (0, d))."""
+    return ops.sqr(s1) - 2*s1*r*ops.cos(th1)
+
+
+def NR_phi_corner_NW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_NW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = ops.acos(-s1/(2*r))
+    return (ops.pi - x0, ops.pi + x0)
+
+
+def NR_phi_corner_NW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_NW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return 0
+
+
+def NR_phi_corner_NW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_NW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = -d
+    x1 = 2*r
+    x2 = ops.atan2(-x1*s, -x1*d)
+    x3 = ops.sqr(d)
+    x4 = ops.sqr(s)
+    x5 = ops.sqr(r)
+    x6 = 4*x5
+    x7 = ops.acos((-x3 - x4)/ops.sqrt(x3*x6 + x4*x6))
+    x8 = x2 + x7
+    x9 = s - r*ops.sin(x8)
+    x10 = -ops.pi
+    x11 = (1/(r))
+    x12 = x7 - x2
+    x13 = s + r*ops.sin(x12)
+    return ((-x0 - ops.sqrt(x5 - ops.sqr(x9)) - r*ops.cos(x8), -x10 - ops.asin(x11*x9)), (-x0 - ops.sqrt(x5 - ops.sqr(x13)) - r*ops.cos(x12), -x10 - ops.asin(x11*x13)))
+
+
+def NR_phi_corner_SW_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'corner_SW' (the turn returns to y = 0 exactly at the corner (0, 0))."""
+    x0 = 2*s1
+    x1 = r*ops.cos(th1)
+    return ops.sqr(s1) + ops.sqr(d) - x0*x1 - x0*d + 2*x1*d
+
+
+def NR_phi_corner_SW_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'corner_SW' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    x0 = 1/(2*r)
+    x1 = ops.acos(x0*d - x0*s1)
+    return (ops.pi - x1, ops.pi + x1)
+
+
+def NR_phi_corner_SW_W_position(ops, d, r, tc):
+    """Phi curve 'corner_SW' through W: the exit position s1 of its vertical component (the circles pass through that point of the side)."""
+    return d
+
+
+def NR_phi_corner_SW_W_param(ops, d, r, tc, s):
+    """Phi curve 'corner_SW' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sqr(s)/4
+    x2 = ops.sqrt(x0 - x1)
+    x3 = r*ops.sqrt(1 - x1/x0)
+    x4 = ops.pi - ops.asin(s/(2*r))
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
+
+
+def NR_phi_turn_on_W_W(ops, d, r, tc, s1, th1):
+    """Phi curve, implicit (zero on it): image under the C exit through W of the Theta family 'turn_on_W' (the turn completes exactly on x = 0)."""
+    return ops.sin(tc - th1)
+
+
+def NR_phi_turn_on_W_W_branches(ops, d, r, tc, s1):
+    """Phi curve 'turn_on_W' through W, explicit: exit headings th1 = Phi(s1) (rad, up to multiples of 2 pi); tuple."""
+    return (tc,)
+
+
+def NR_phi_turn_on_W_W_param(ops, d, r, tc, s):
+    """Phi curve 'turn_on_W' through W, parametric: ((s1, th1), ...) = C exit of each branch point of the family at parameter s."""
+    x0 = ops.sqr(r)
+    x1 = ops.sin(tc)
+    x2 = ops.sqrt(x0 - x0*ops.sqr(x1))
+    x3 = r*ops.sqrt(1 - ops.sqr(-s + x1*r)/x0)
+    x4 = ops.pi - ops.asin(x1)
+    return ((d - x2 - x3, x4), (x3 + d - x2, x4))
 
 
 def NR_turned_T(ops, d, r, tc, s, th):
@@ -2871,16 +10819,27 @@ def NR_level_curve_s(ops, d, r, tc, lam, th):
     return -(-lam - r + r*ops.cos(tc - th) - d*ops.cos(tc))/ops.sin(tc)
 
 
-def NR_curve_corner_NE(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NE' (implicit, zero on the curve): the circle passes through the corner (d, d) (canonical frame)."""
+def NR_theta_corner_NE(ops, d, r, tc, s, th):
+    """Theta family 'corner_NE' (implicit, zero on it): the circle passes through the corner (d, d) (canonical frame)."""
     x0 = 2*d
     x1 = ops.sin(th)
     x2 = x0*r
     return ops.sqr(s) + 2*ops.sqr(d) - x0*s - x1*x2 - x2*ops.cos(th) + 2*x1*s*r
 
 
-def NR_curve_corner_NE_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NE': its two explicit branches th = Theta(s)."""
+def NR_theta_corner_NE_points(ops, d, r, tc, s):
+    """Theta family 'corner_NE', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = x0*d
+    x2 = x1 - x0*s
+    x3 = ops.atan2(x2, -x1)
+    x4 = ops.sqr(d)
+    x5 = ops.acos((-ops.sqr(s) - 2*x4 + 2*s*d)/ops.sqrt(ops.sqr(x2) + 4*x4*ops.sqr(r)))
+    return ((s, -x3 - x5 + 2*ops.pi), (s, x5 - x3 + 2*ops.pi))
+
+
+def NR_theta_corner_NE_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NE': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = x0*d
     x2 = x1 - x0*s
@@ -2890,14 +10849,25 @@ def NR_curve_corner_NE_branches(ops, d, r, tc, s):
     return (-x3 - x5 + 2*ops.pi, x5 - x3 + 2*ops.pi)
 
 
-def NR_curve_corner_NW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_NW' (implicit, zero on the curve): the circle passes through the corner (0, d) (canonical frame)."""
+def NR_theta_corner_NW(ops, d, r, tc, s, th):
+    """Theta family 'corner_NW' (implicit, zero on it): the circle passes through the corner (0, d) (canonical frame)."""
     x0 = 2*r
     return ops.sqr(s) + ops.sqr(d) + x0*s*ops.sin(th) - x0*d*ops.cos(th)
 
 
-def NR_curve_corner_NW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_NW': its two explicit branches th = Theta(s)."""
+def NR_theta_corner_NW_points(ops, d, r, tc, s):
+    """Theta family 'corner_NW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = 2*r
+    x1 = ops.atan2(-x0*s, -x0*d)
+    x2 = ops.sqr(d)
+    x3 = ops.sqr(s)
+    x4 = 4*ops.sqr(r)
+    x5 = ops.acos((-x2 - x3)/ops.sqrt(x2*x4 + x3*x4))
+    return ((s, -x1 - x5 + 2*ops.pi), (s, x5 - x1 + 2*ops.pi))
+
+
+def NR_theta_corner_NW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_NW': its two explicit branches th = Theta(s)."""
     x0 = 2*r
     x1 = ops.atan2(-x0*s, -x0*d)
     x2 = ops.sqr(d)
@@ -2907,92 +10877,310 @@ def NR_curve_corner_NW_branches(ops, d, r, tc, s):
     return (-x1 - x5 + 2*ops.pi, x5 - x1 + 2*ops.pi)
 
 
-def NR_curve_corner_SW(ops, d, r, tc, s, th):
-    """Theta curve 'corner_SW' (implicit, zero on the curve): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
+def NR_theta_corner_SW(ops, d, r, tc, s, th):
+    """Theta family 'corner_SW' (implicit, zero on it): the turn returns to y = 0 exactly at the corner (0, 0) (canonical frame)."""
     return s + 2*r*ops.sin(th)
 
 
-def NR_curve_corner_SW_branches(ops, d, r, tc, s):
-    """Theta curve 'corner_SW': its two explicit branches th = Theta(s)."""
+def NR_theta_corner_SW_points(ops, d, r, tc, s):
+    """Theta family 'corner_SW', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(-s/(2*r))
+    return ((s, -x0 + 5*ops.pi/2), (s, x0 + 5*ops.pi/2))
+
+
+def NR_theta_corner_SW_branches(ops, d, r, tc, s):
+    """Theta family 'corner_SW': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(-s/(2*r))
     return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
 
 
-def NR_curve_tangent_E(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_E' (implicit, zero on the curve): the circle touches the side x = d (canonical frame)."""
+def NR_theta_entry_0(ops, d, r, tc, s, th):
+    """Theta family 'entry_0' (implicit, zero on it): the entry side's end u = 0 (canonical frame)."""
+    return s
+
+
+def NR_theta_entry_0_points(ops, d, r, tc, th):
+    """Theta family 'entry_0', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((0, th),)
+
+
+def NR_theta_entry_d(ops, d, r, tc, s, th):
+    """Theta family 'entry_d' (implicit, zero on it): the entry side's end u = d (canonical frame)."""
+    return s - d
+
+
+def NR_theta_entry_d_points(ops, d, r, tc, th):
+    """Theta family 'entry_d', parametric: its points ((s, th), ...) at parameter th, one per branch."""
+    return ((d, th),)
+
+
+def NR_theta_heading_0(ops, d, r, tc, s, th):
+    """Theta family 'heading_0' (implicit, zero on it): the entry heading is parallel to the entry side (ph = 0) (canonical frame)."""
+    return th - 2*ops.pi
+
+
+def NR_theta_heading_0_points(ops, d, r, tc, s):
+    """Theta family 'heading_0', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, 2*ops.pi),)
+
+
+def NR_theta_heading_pi(ops, d, r, tc, s, th):
+    """Theta family 'heading_pi' (implicit, zero on it): the entry heading is parallel to the entry side (ph = pi) (canonical frame)."""
+    return th - ops.pi
+
+
+def NR_theta_heading_pi_points(ops, d, r, tc, s):
+    """Theta family 'heading_pi', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi),)
+
+
+def NR_theta_straight(ops, d, r, tc, s, th):
+    """Theta family 'straight' (implicit, zero on it): the heading error is 0: no turn (ph = tcc) (canonical frame)."""
+    return th - tc
+
+
+def NR_theta_straight_points(ops, d, r, tc, s):
+    """Theta family 'straight', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, tc),)
+
+
+def NR_theta_tangent_E(ops, d, r, tc, s, th):
+    """Theta family 'tangent_E' (implicit, zero on it): the circle touches the side x = d (canonical frame)."""
     return s + r - d + r*ops.sin(th)
 
 
-def NR_curve_tangent_E_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_E': its two explicit branches th = Theta(s)."""
+def NR_theta_tangent_E_points(ops, d, r, tc, s):
+    """Theta family 'tangent_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s - r)/r)
+    return ((s, -x0 + 5*ops.pi/2), (s, x0 + 5*ops.pi/2))
+
+
+def NR_theta_tangent_E_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s - r)/r)
     return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
 
 
-def NR_curve_tangent_N(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_N' (implicit, zero on the curve): the circle touches the far side y = d (canonical frame)."""
+def NR_theta_tangent_N(ops, d, r, tc, s, th):
+    """Theta family 'tangent_N' (implicit, zero on it): the circle touches the far side y = d (canonical frame)."""
     return r - d + r*ops.cos(th)
 
 
-def NR_curve_tangent_N_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_N': its two explicit branches th = Theta(s)."""
+def NR_theta_tangent_N_points(ops, d, r, tc, s):
+    """Theta family 'tangent_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - r)/r)
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def NR_theta_tangent_N_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - r)/r)
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def NR_curve_tangent_W(ops, d, r, tc, s, th):
-    """Theta curve 'tangent_W' (implicit, zero on the curve): the circle touches the side x = 0 (canonical frame)."""
+def NR_theta_tangent_W(ops, d, r, tc, s, th):
+    """Theta family 'tangent_W' (implicit, zero on it): the circle touches the side x = 0 (canonical frame)."""
     return r - s - r*ops.sin(th)
 
 
-def NR_curve_tangent_W_branches(ops, d, r, tc, s):
-    """Theta curve 'tangent_W': its two explicit branches th = Theta(s)."""
+def NR_theta_tangent_W_points(ops, d, r, tc, s):
+    """Theta family 'tangent_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((s - r)/r)
+    return ((s, -x0 + 3*ops.pi/2), (s, x0 + 3*ops.pi/2))
+
+
+def NR_theta_tangent_W_branches(ops, d, r, tc, s):
+    """Theta family 'tangent_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((s - r)/r)
     return (-x0 + 3*ops.pi/2, x0 + 3*ops.pi/2)
 
 
-def NR_curve_turn_on_E(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_E' (implicit, zero on the curve): the turn completes exactly on x = d (canonical frame)."""
+def NR_theta_tie(ops, d, r, tc, s, th):
+    """Theta family 'tie' (implicit, zero on it): the heading error is exactly 180 degrees (ph = tcc - pi) (canonical frame)."""
+    return th - ops.pi - tc
+
+
+def NR_theta_tie_points(ops, d, r, tc, s):
+    """Theta family 'tie', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    return ((s, ops.pi + tc),)
+
+
+def NR_theta_turn_on_E(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_E' (implicit, zero on it): the turn completes exactly on x = d (canonical frame)."""
     return s - d + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def NR_curve_turn_on_E_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_E': its two explicit branches th = Theta(s)."""
+def NR_theta_turn_on_E_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_E', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d - s + r*ops.sin(tc))/r)
+    return ((s, -x0 + 5*ops.pi/2), (s, x0 + 5*ops.pi/2))
+
+
+def NR_theta_turn_on_E_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_E': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d - s + r*ops.sin(tc))/r)
     return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
 
 
-def NR_curve_turn_on_N(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_N' (implicit, zero on the curve): the turn completes exactly on y = d (canonical frame)."""
+def NR_theta_turn_on_N(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_N' (implicit, zero on it): the turn completes exactly on y = d (canonical frame)."""
     return -d + r*ops.cos(th) - r*ops.cos(tc)
 
 
-def NR_curve_turn_on_N_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_N': its two explicit branches th = Theta(s)."""
+def NR_theta_turn_on_N_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_N', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((d + r*ops.cos(tc))/r)
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def NR_theta_turn_on_N_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_N': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((d + r*ops.cos(tc))/r)
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def NR_curve_turn_on_S(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_S' (implicit, zero on the curve): the turn completes exactly on y = 0 (canonical frame)."""
+def NR_theta_turn_on_S(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_S' (implicit, zero on it): the turn completes exactly on y = 0 (canonical frame)."""
     return r*ops.cos(th) - r*ops.cos(tc)
 
 
-def NR_curve_turn_on_S_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_S': its two explicit branches th = Theta(s)."""
+def NR_theta_turn_on_S_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_S', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos(ops.cos(tc))
+    return ((s, -x0 + 2*ops.pi), (s, x0 + 2*ops.pi))
+
+
+def NR_theta_turn_on_S_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_S': its two explicit branches th = Theta(s)."""
     x0 = ops.acos(ops.cos(tc))
     return (-x0 + 2*ops.pi, x0 + 2*ops.pi)
 
 
-def NR_curve_turn_on_W(ops, d, r, tc, s, th):
-    """Theta curve 'turn_on_W' (implicit, zero on the curve): the turn completes exactly on x = 0 (canonical frame)."""
+def NR_theta_turn_on_W(ops, d, r, tc, s, th):
+    """Theta family 'turn_on_W' (implicit, zero on it): the turn completes exactly on x = 0 (canonical frame)."""
     return s + r*ops.sin(th) - r*ops.sin(tc)
 
 
-def NR_curve_turn_on_W_branches(ops, d, r, tc, s):
-    """Theta curve 'turn_on_W': its two explicit branches th = Theta(s)."""
+def NR_theta_turn_on_W_points(ops, d, r, tc, s):
+    """Theta family 'turn_on_W', parametric: its points ((s, th), ...) at parameter s, one per branch."""
+    x0 = ops.acos((-s + r*ops.sin(tc))/r)
+    return ((s, -x0 + 5*ops.pi/2), (s, x0 + 5*ops.pi/2))
+
+
+def NR_theta_turn_on_W_branches(ops, d, r, tc, s):
+    """Theta family 'turn_on_W': its two explicit branches th = Theta(s)."""
     x0 = ops.acos((-s + r*ops.sin(tc))/r)
     return (-x0 + 5*ops.pi/2, x0 + 5*ops.pi/2)
+
+
+def NR_level_on_entry_0(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_0', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (-x0*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.cos(th) + x1*r*ops.sin(th),)
+
+
+def NR_level_on_entry_d(ops, d, r, tc, th):
+    """CS level along the Theta family 'entry_d', one per branch point (parameter th); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    return (x0*d - x1*d - r*ops.sqr(x0) - r*ops.sqr(x1) + x0*r*ops.sin(th) + x1*r*ops.cos(th),)
+
+
+def NR_level_on_heading_0(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_0', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x0*r + x1*s - x0*d - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def NR_level_on_heading_pi(ops, d, r, tc, s):
+    """CS level along the Theta family 'heading_pi', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    return (x1*s - x0*d - x0*r - r*ops.sqr(x0) - r*ops.sqr(x1),)
+
+
+def NR_level_on_tie(ops, d, r, tc, s):
+    """CS level along the Theta family 'tie', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = 2*r
+    return (x1*s - x0*d - x2*ops.sqr(x0) - x2*ops.sqr(x1),)
+
+
+def NR_level_on_straight(ops, d, r, tc, s):
+    """CS level along the Theta family 'straight', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    return (s*ops.sin(tc) - d*ops.cos(tc),)
+
+
+def NR_level_on_tangent_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = d - s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x3) - x1*x3 - x3*s
+    return (x2 - x4, -x2 - x4)
+
+
+def NR_level_on_tangent_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = d - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.cos(tc)
+    x4 = x3*d + r*ops.sqr(x0) + r*ops.sqr(x3) - x0*s - x1*x3
+    return (-x2 - x4, x2 - x4)
+
+
+def NR_level_on_tangent_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'tangent_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = s - r
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1)/ops.sqr(r))
+    x3 = ops.sin(tc)
+    x4 = x0*d + x1*x3 + r*ops.sqr(x0) + r*ops.sqr(x3) - x3*s
+    return (-x2 - x4, x2 - x4)
+
+
+def NR_level_on_turn_on_E(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_E', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = d - s + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2 - x1*s
+    return (x3 - x4, -x3 - x4)
+
+
+def NR_level_on_turn_on_N(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_N', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = d + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x1*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x0*s - x1*x2
+    return (-x3 - x4, x3 - x4)
+
+
+def NR_level_on_turn_on_S(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_S', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.sin(tc)
+    x1 = ops.cos(tc)
+    x2 = x0*r*ops.sqrt(1 - ops.sqr(x1))
+    x3 = x1*d + r*ops.sqr(x0) - x0*s
+    return (-x2 - x3, x2 - x3)
+
+
+def NR_level_on_turn_on_W(ops, d, r, tc, s):
+    """CS level along the Theta family 'turn_on_W', one per branch point (parameter s); the CS image of the family is (level_to_exit(lam), theta_c)."""
+    x0 = ops.cos(tc)
+    x1 = ops.sin(tc)
+    x2 = -s + x1*r
+    x3 = x0*r*ops.sqrt(1 - ops.sqr(x2)/ops.sqr(r))
+    x4 = x0*d + r*ops.sqr(x0) + r*ops.sqr(x1) - x1*x2 - x1*s
+    return (x3 - x4, -x3 - x4)
 
 
 def ray_time_E(ops, d, tc, x, y):
@@ -3063,30 +11251,6 @@ def point_level(ops, tc, x, y):
 #: case -> {kind -> function or {side -> function}}
 KERNELS = {
     'EL': {
-        'curve': {
-            'corner_NE': EL_curve_corner_NE,
-            'corner_NW': EL_curve_corner_NW,
-            'corner_SW': EL_curve_corner_SW,
-            'tangent_E': EL_curve_tangent_E,
-            'tangent_N': EL_curve_tangent_N,
-            'tangent_W': EL_curve_tangent_W,
-            'turn_on_E': EL_curve_turn_on_E,
-            'turn_on_N': EL_curve_turn_on_N,
-            'turn_on_S': EL_curve_turn_on_S,
-            'turn_on_W': EL_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': EL_curve_corner_NE_branches,
-            'corner_NW': EL_curve_corner_NW_branches,
-            'corner_SW': EL_curve_corner_SW_branches,
-            'tangent_E': EL_curve_tangent_E_branches,
-            'tangent_N': EL_curve_tangent_N_branches,
-            'tangent_W': EL_curve_tangent_W_branches,
-            'turn_on_E': EL_curve_turn_on_E_branches,
-            'turn_on_N': EL_curve_turn_on_N_branches,
-            'turn_on_S': EL_curve_turn_on_S_branches,
-            'turn_on_W': EL_curve_turn_on_W_branches,
-        },
         'exists': {
             'N': EL_exists_N,
             'S': EL_exists_S,
@@ -3098,42 +11262,6 @@ KERNELS = {
             'S': EL_exit_S,
             'W': EL_exit_W,
         },
-        'image': {
-            'E': {
-                '0': EL_image_entry0_E,
-                'd': EL_image_entryd_E,
-            },
-            'N': {
-                '0': EL_image_entry0_N,
-                'd': EL_image_entryd_N,
-            },
-            'S': {
-                '0': EL_image_entry0_S,
-                'd': EL_image_entryd_S,
-            },
-            'W': {
-                '0': EL_image_entry0_W,
-                'd': EL_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': EL_image_entry0_E_branches,
-                'd': EL_image_entryd_E_branches,
-            },
-            'N': {
-                '0': EL_image_entry0_N_branches,
-                'd': EL_image_entryd_N_branches,
-            },
-            'S': {
-                '0': EL_image_entry0_S_branches,
-                'd': EL_image_entryd_S_branches,
-            },
-            'W': {
-                '0': EL_image_entry0_W_branches,
-                'd': EL_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': EL_inverse_E,
             'N': EL_inverse_N,
@@ -3143,6 +11271,327 @@ KERNELS = {
         'level': EL_level,
         'level_curve_s': EL_level_curve_s,
         'level_curve_th': EL_level_curve_th,
+        'level_on': {
+            'entry_0': EL_level_on_entry_0,
+            'entry_d': EL_level_on_entry_d,
+            'heading_0': EL_level_on_heading_0,
+            'heading_pi': EL_level_on_heading_pi,
+            'straight': EL_level_on_straight,
+            'tangent_E': EL_level_on_tangent_E,
+            'tangent_N': EL_level_on_tangent_N,
+            'tangent_W': EL_level_on_tangent_W,
+            'tie': EL_level_on_tie,
+            'turn_on_E': EL_level_on_turn_on_E,
+            'turn_on_N': EL_level_on_turn_on_N,
+            'turn_on_S': EL_level_on_turn_on_S,
+            'turn_on_W': EL_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_SW': {
+                    'branches': EL_phi_corner_SW_E_branches,
+                    'implicit': EL_phi_corner_SW_E,
+                    'param': EL_phi_corner_SW_E_param,
+                    'position': EL_phi_corner_SW_E_position,
+                },
+                'entry_0': {
+                    'branches': EL_phi_entry_0_E_branches,
+                    'implicit': EL_phi_entry_0_E,
+                    'param': EL_phi_entry_0_E_param,
+                    'position': EL_phi_entry_0_E_position,
+                },
+                'entry_d': {
+                    'branches': EL_phi_entry_d_E_branches,
+                    'implicit': EL_phi_entry_d_E,
+                    'param': EL_phi_entry_d_E_param,
+                    'position': EL_phi_entry_d_E_position,
+                },
+                'heading_0': {
+                    'branches': EL_phi_heading_0_E_branches,
+                    'implicit': EL_phi_heading_0_E,
+                    'param': EL_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': EL_phi_heading_pi_E_branches,
+                    'implicit': EL_phi_heading_pi_E,
+                    'param': EL_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': EL_phi_tangent_E_E_branches,
+                    'implicit': EL_phi_tangent_E_E,
+                    'param': EL_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': EL_phi_tangent_N_E_branches,
+                    'implicit': EL_phi_tangent_N_E,
+                    'param': EL_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': EL_phi_tangent_W_E_branches,
+                    'implicit': EL_phi_tangent_W_E,
+                    'param': EL_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': EL_phi_tie_E_branches,
+                    'implicit': EL_phi_tie_E,
+                    'param': EL_phi_tie_E_param,
+                },
+                'turn_on_S': {
+                    'branches': EL_phi_turn_on_S_E_branches,
+                    'implicit': EL_phi_turn_on_S_E,
+                    'param': EL_phi_turn_on_S_E_param,
+                },
+            },
+            'N': {
+                'corner_NE': {
+                    'branches': EL_phi_corner_NE_N_branches,
+                    'implicit': EL_phi_corner_NE_N,
+                    'param': EL_phi_corner_NE_N_param,
+                    'position': EL_phi_corner_NE_N_position,
+                },
+                'entry_0': {
+                    'branches': EL_phi_entry_0_N_branches,
+                    'implicit': EL_phi_entry_0_N,
+                    'param': EL_phi_entry_0_N_param,
+                },
+                'entry_d': {
+                    'branches': EL_phi_entry_d_N_branches,
+                    'implicit': EL_phi_entry_d_N,
+                    'param': EL_phi_entry_d_N_param,
+                    'position': EL_phi_entry_d_N_position,
+                },
+                'heading_0': {
+                    'branches': EL_phi_heading_0_N_branches,
+                    'implicit': EL_phi_heading_0_N,
+                    'param': EL_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': EL_phi_heading_pi_N_branches,
+                    'implicit': EL_phi_heading_pi_N,
+                    'param': EL_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': EL_phi_tangent_E_N_branches,
+                    'implicit': EL_phi_tangent_E_N,
+                    'param': EL_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': EL_phi_tangent_N_N_branches,
+                    'implicit': EL_phi_tangent_N_N,
+                    'param': EL_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': EL_phi_tangent_W_N_branches,
+                    'implicit': EL_phi_tangent_W_N,
+                    'param': EL_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': EL_phi_tie_N_branches,
+                    'implicit': EL_phi_tie_N,
+                    'param': EL_phi_tie_N_param,
+                },
+                'turn_on_E': {
+                    'branches': EL_phi_turn_on_E_N_branches,
+                    'implicit': EL_phi_turn_on_E_N,
+                    'param': EL_phi_turn_on_E_N_param,
+                },
+            },
+            'S': {
+                'corner_NW': {
+                    'branches': EL_phi_corner_NW_S_branches,
+                    'implicit': EL_phi_corner_NW_S,
+                    'param': EL_phi_corner_NW_S_param,
+                    'position': EL_phi_corner_NW_S_position,
+                },
+                'corner_SW': {
+                    'branches': EL_phi_corner_SW_S_branches,
+                    'implicit': EL_phi_corner_SW_S,
+                    'param': EL_phi_corner_SW_S_param,
+                    'position': EL_phi_corner_SW_S_position,
+                },
+                'entry_0': {
+                    'branches': EL_phi_entry_0_S_branches,
+                    'implicit': EL_phi_entry_0_S,
+                    'param': EL_phi_entry_0_S_param,
+                    'position': EL_phi_entry_0_S_position,
+                },
+                'entry_d': {
+                    'branches': EL_phi_entry_d_S_branches,
+                    'implicit': EL_phi_entry_d_S,
+                    'param': EL_phi_entry_d_S_param,
+                },
+                'heading_0': {
+                    'branches': EL_phi_heading_0_S_branches,
+                    'implicit': EL_phi_heading_0_S,
+                    'param': EL_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': EL_phi_heading_pi_S_branches,
+                    'implicit': EL_phi_heading_pi_S,
+                    'param': EL_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': EL_phi_tangent_E_S_branches,
+                    'implicit': EL_phi_tangent_E_S,
+                    'param': EL_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': EL_phi_tangent_N_S_branches,
+                    'implicit': EL_phi_tangent_N_S,
+                    'param': EL_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': EL_phi_tangent_W_S_branches,
+                    'implicit': EL_phi_tangent_W_S,
+                    'param': EL_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': EL_phi_tie_S_branches,
+                    'implicit': EL_phi_tie_S,
+                    'param': EL_phi_tie_S_param,
+                },
+                'turn_on_W': {
+                    'branches': EL_phi_turn_on_W_S_branches,
+                    'implicit': EL_phi_turn_on_W_S,
+                    'param': EL_phi_turn_on_W_S_param,
+                },
+            },
+            'W': {
+                'corner_NE': {
+                    'branches': EL_phi_corner_NE_W_branches,
+                    'implicit': EL_phi_corner_NE_W,
+                    'param': EL_phi_corner_NE_W_param,
+                    'position': EL_phi_corner_NE_W_position,
+                },
+                'corner_NW': {
+                    'branches': EL_phi_corner_NW_W_branches,
+                    'implicit': EL_phi_corner_NW_W,
+                    'param': EL_phi_corner_NW_W_param,
+                    'position': EL_phi_corner_NW_W_position,
+                },
+                'entry_0': {
+                    'branches': EL_phi_entry_0_W_branches,
+                    'implicit': EL_phi_entry_0_W,
+                    'param': EL_phi_entry_0_W_param,
+                },
+                'entry_d': {
+                    'branches': EL_phi_entry_d_W_branches,
+                    'implicit': EL_phi_entry_d_W,
+                    'param': EL_phi_entry_d_W_param,
+                },
+                'heading_0': {
+                    'branches': EL_phi_heading_0_W_branches,
+                    'implicit': EL_phi_heading_0_W,
+                    'param': EL_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': EL_phi_heading_pi_W_branches,
+                    'implicit': EL_phi_heading_pi_W,
+                    'param': EL_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': EL_phi_tangent_E_W_branches,
+                    'implicit': EL_phi_tangent_E_W,
+                    'param': EL_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': EL_phi_tangent_N_W_branches,
+                    'implicit': EL_phi_tangent_N_W,
+                    'param': EL_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': EL_phi_tangent_W_W_branches,
+                    'implicit': EL_phi_tangent_W_W,
+                    'param': EL_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': EL_phi_tie_W_branches,
+                    'implicit': EL_phi_tie_W,
+                    'param': EL_phi_tie_W_param,
+                },
+                'turn_on_N': {
+                    'branches': EL_phi_turn_on_N_W_branches,
+                    'implicit': EL_phi_turn_on_N_W,
+                    'param': EL_phi_turn_on_N_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': EL_theta_corner_NE_branches,
+                'implicit': EL_theta_corner_NE,
+                'points': EL_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': EL_theta_corner_NW_branches,
+                'implicit': EL_theta_corner_NW,
+                'points': EL_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': EL_theta_corner_SW_branches,
+                'implicit': EL_theta_corner_SW,
+                'points': EL_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': EL_theta_entry_0,
+                'points': EL_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': EL_theta_entry_d,
+                'points': EL_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': EL_theta_heading_0,
+                'points': EL_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': EL_theta_heading_pi,
+                'points': EL_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': EL_theta_straight,
+                'points': EL_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': EL_theta_tangent_E_branches,
+                'implicit': EL_theta_tangent_E,
+                'points': EL_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': EL_theta_tangent_N_branches,
+                'implicit': EL_theta_tangent_N,
+                'points': EL_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': EL_theta_tangent_W_branches,
+                'implicit': EL_theta_tangent_W,
+                'points': EL_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': EL_theta_tie,
+                'points': EL_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': EL_theta_turn_on_E_branches,
+                'implicit': EL_theta_turn_on_E,
+                'points': EL_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': EL_theta_turn_on_N_branches,
+                'implicit': EL_theta_turn_on_N,
+                'points': EL_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': EL_theta_turn_on_S_branches,
+                'implicit': EL_theta_turn_on_S,
+                'points': EL_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': EL_theta_turn_on_W_branches,
+                'implicit': EL_theta_turn_on_W,
+                'points': EL_theta_turn_on_W_points,
+            },
+        },
         'turn_end': EL_turn_end,
         'turned': {
             'E': EL_turned_E,
@@ -3153,30 +11602,6 @@ KERNELS = {
         },
     },
     'ER': {
-        'curve': {
-            'corner_NE': ER_curve_corner_NE,
-            'corner_NW': ER_curve_corner_NW,
-            'corner_SW': ER_curve_corner_SW,
-            'tangent_E': ER_curve_tangent_E,
-            'tangent_N': ER_curve_tangent_N,
-            'tangent_W': ER_curve_tangent_W,
-            'turn_on_E': ER_curve_turn_on_E,
-            'turn_on_N': ER_curve_turn_on_N,
-            'turn_on_S': ER_curve_turn_on_S,
-            'turn_on_W': ER_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': ER_curve_corner_NE_branches,
-            'corner_NW': ER_curve_corner_NW_branches,
-            'corner_SW': ER_curve_corner_SW_branches,
-            'tangent_E': ER_curve_tangent_E_branches,
-            'tangent_N': ER_curve_tangent_N_branches,
-            'tangent_W': ER_curve_tangent_W_branches,
-            'turn_on_E': ER_curve_turn_on_E_branches,
-            'turn_on_N': ER_curve_turn_on_N_branches,
-            'turn_on_S': ER_curve_turn_on_S_branches,
-            'turn_on_W': ER_curve_turn_on_W_branches,
-        },
         'exists': {
             'N': ER_exists_N,
             'S': ER_exists_S,
@@ -3188,42 +11613,6 @@ KERNELS = {
             'S': ER_exit_S,
             'W': ER_exit_W,
         },
-        'image': {
-            'E': {
-                '0': ER_image_entry0_E,
-                'd': ER_image_entryd_E,
-            },
-            'N': {
-                '0': ER_image_entry0_N,
-                'd': ER_image_entryd_N,
-            },
-            'S': {
-                '0': ER_image_entry0_S,
-                'd': ER_image_entryd_S,
-            },
-            'W': {
-                '0': ER_image_entry0_W,
-                'd': ER_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': ER_image_entry0_E_branches,
-                'd': ER_image_entryd_E_branches,
-            },
-            'N': {
-                '0': ER_image_entry0_N_branches,
-                'd': ER_image_entryd_N_branches,
-            },
-            'S': {
-                '0': ER_image_entry0_S_branches,
-                'd': ER_image_entryd_S_branches,
-            },
-            'W': {
-                '0': ER_image_entry0_W_branches,
-                'd': ER_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': ER_inverse_E,
             'N': ER_inverse_N,
@@ -3233,6 +11622,327 @@ KERNELS = {
         'level': ER_level,
         'level_curve_s': ER_level_curve_s,
         'level_curve_th': ER_level_curve_th,
+        'level_on': {
+            'entry_0': ER_level_on_entry_0,
+            'entry_d': ER_level_on_entry_d,
+            'heading_0': ER_level_on_heading_0,
+            'heading_pi': ER_level_on_heading_pi,
+            'straight': ER_level_on_straight,
+            'tangent_E': ER_level_on_tangent_E,
+            'tangent_N': ER_level_on_tangent_N,
+            'tangent_W': ER_level_on_tangent_W,
+            'tie': ER_level_on_tie,
+            'turn_on_E': ER_level_on_turn_on_E,
+            'turn_on_N': ER_level_on_turn_on_N,
+            'turn_on_S': ER_level_on_turn_on_S,
+            'turn_on_W': ER_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_SW': {
+                    'branches': ER_phi_corner_SW_E_branches,
+                    'implicit': ER_phi_corner_SW_E,
+                    'param': ER_phi_corner_SW_E_param,
+                    'position': ER_phi_corner_SW_E_position,
+                },
+                'entry_0': {
+                    'branches': ER_phi_entry_0_E_branches,
+                    'implicit': ER_phi_entry_0_E,
+                    'param': ER_phi_entry_0_E_param,
+                    'position': ER_phi_entry_0_E_position,
+                },
+                'entry_d': {
+                    'branches': ER_phi_entry_d_E_branches,
+                    'implicit': ER_phi_entry_d_E,
+                    'param': ER_phi_entry_d_E_param,
+                    'position': ER_phi_entry_d_E_position,
+                },
+                'heading_0': {
+                    'branches': ER_phi_heading_0_E_branches,
+                    'implicit': ER_phi_heading_0_E,
+                    'param': ER_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': ER_phi_heading_pi_E_branches,
+                    'implicit': ER_phi_heading_pi_E,
+                    'param': ER_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': ER_phi_tangent_E_E_branches,
+                    'implicit': ER_phi_tangent_E_E,
+                    'param': ER_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': ER_phi_tangent_N_E_branches,
+                    'implicit': ER_phi_tangent_N_E,
+                    'param': ER_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': ER_phi_tangent_W_E_branches,
+                    'implicit': ER_phi_tangent_W_E,
+                    'param': ER_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': ER_phi_tie_E_branches,
+                    'implicit': ER_phi_tie_E,
+                    'param': ER_phi_tie_E_param,
+                },
+                'turn_on_S': {
+                    'branches': ER_phi_turn_on_S_E_branches,
+                    'implicit': ER_phi_turn_on_S_E,
+                    'param': ER_phi_turn_on_S_E_param,
+                },
+            },
+            'N': {
+                'corner_NW': {
+                    'branches': ER_phi_corner_NW_N_branches,
+                    'implicit': ER_phi_corner_NW_N,
+                    'param': ER_phi_corner_NW_N_param,
+                    'position': ER_phi_corner_NW_N_position,
+                },
+                'corner_SW': {
+                    'branches': ER_phi_corner_SW_N_branches,
+                    'implicit': ER_phi_corner_SW_N,
+                    'param': ER_phi_corner_SW_N_param,
+                    'position': ER_phi_corner_SW_N_position,
+                },
+                'entry_0': {
+                    'branches': ER_phi_entry_0_N_branches,
+                    'implicit': ER_phi_entry_0_N,
+                    'param': ER_phi_entry_0_N_param,
+                    'position': ER_phi_entry_0_N_position,
+                },
+                'entry_d': {
+                    'branches': ER_phi_entry_d_N_branches,
+                    'implicit': ER_phi_entry_d_N,
+                    'param': ER_phi_entry_d_N_param,
+                },
+                'heading_0': {
+                    'branches': ER_phi_heading_0_N_branches,
+                    'implicit': ER_phi_heading_0_N,
+                    'param': ER_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': ER_phi_heading_pi_N_branches,
+                    'implicit': ER_phi_heading_pi_N,
+                    'param': ER_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': ER_phi_tangent_E_N_branches,
+                    'implicit': ER_phi_tangent_E_N,
+                    'param': ER_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': ER_phi_tangent_N_N_branches,
+                    'implicit': ER_phi_tangent_N_N,
+                    'param': ER_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': ER_phi_tangent_W_N_branches,
+                    'implicit': ER_phi_tangent_W_N,
+                    'param': ER_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': ER_phi_tie_N_branches,
+                    'implicit': ER_phi_tie_N,
+                    'param': ER_phi_tie_N_param,
+                },
+                'turn_on_W': {
+                    'branches': ER_phi_turn_on_W_N_branches,
+                    'implicit': ER_phi_turn_on_W_N,
+                    'param': ER_phi_turn_on_W_N_param,
+                },
+            },
+            'S': {
+                'corner_NE': {
+                    'branches': ER_phi_corner_NE_S_branches,
+                    'implicit': ER_phi_corner_NE_S,
+                    'param': ER_phi_corner_NE_S_param,
+                    'position': ER_phi_corner_NE_S_position,
+                },
+                'entry_0': {
+                    'branches': ER_phi_entry_0_S_branches,
+                    'implicit': ER_phi_entry_0_S,
+                    'param': ER_phi_entry_0_S_param,
+                },
+                'entry_d': {
+                    'branches': ER_phi_entry_d_S_branches,
+                    'implicit': ER_phi_entry_d_S,
+                    'param': ER_phi_entry_d_S_param,
+                    'position': ER_phi_entry_d_S_position,
+                },
+                'heading_0': {
+                    'branches': ER_phi_heading_0_S_branches,
+                    'implicit': ER_phi_heading_0_S,
+                    'param': ER_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': ER_phi_heading_pi_S_branches,
+                    'implicit': ER_phi_heading_pi_S,
+                    'param': ER_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': ER_phi_tangent_E_S_branches,
+                    'implicit': ER_phi_tangent_E_S,
+                    'param': ER_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': ER_phi_tangent_N_S_branches,
+                    'implicit': ER_phi_tangent_N_S,
+                    'param': ER_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': ER_phi_tangent_W_S_branches,
+                    'implicit': ER_phi_tangent_W_S,
+                    'param': ER_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': ER_phi_tie_S_branches,
+                    'implicit': ER_phi_tie_S,
+                    'param': ER_phi_tie_S_param,
+                },
+                'turn_on_E': {
+                    'branches': ER_phi_turn_on_E_S_branches,
+                    'implicit': ER_phi_turn_on_E_S,
+                    'param': ER_phi_turn_on_E_S_param,
+                },
+            },
+            'W': {
+                'corner_NE': {
+                    'branches': ER_phi_corner_NE_W_branches,
+                    'implicit': ER_phi_corner_NE_W,
+                    'param': ER_phi_corner_NE_W_param,
+                    'position': ER_phi_corner_NE_W_position,
+                },
+                'corner_NW': {
+                    'branches': ER_phi_corner_NW_W_branches,
+                    'implicit': ER_phi_corner_NW_W,
+                    'param': ER_phi_corner_NW_W_param,
+                    'position': ER_phi_corner_NW_W_position,
+                },
+                'entry_0': {
+                    'branches': ER_phi_entry_0_W_branches,
+                    'implicit': ER_phi_entry_0_W,
+                    'param': ER_phi_entry_0_W_param,
+                },
+                'entry_d': {
+                    'branches': ER_phi_entry_d_W_branches,
+                    'implicit': ER_phi_entry_d_W,
+                    'param': ER_phi_entry_d_W_param,
+                },
+                'heading_0': {
+                    'branches': ER_phi_heading_0_W_branches,
+                    'implicit': ER_phi_heading_0_W,
+                    'param': ER_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': ER_phi_heading_pi_W_branches,
+                    'implicit': ER_phi_heading_pi_W,
+                    'param': ER_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': ER_phi_tangent_E_W_branches,
+                    'implicit': ER_phi_tangent_E_W,
+                    'param': ER_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': ER_phi_tangent_N_W_branches,
+                    'implicit': ER_phi_tangent_N_W,
+                    'param': ER_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': ER_phi_tangent_W_W_branches,
+                    'implicit': ER_phi_tangent_W_W,
+                    'param': ER_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': ER_phi_tie_W_branches,
+                    'implicit': ER_phi_tie_W,
+                    'param': ER_phi_tie_W_param,
+                },
+                'turn_on_N': {
+                    'branches': ER_phi_turn_on_N_W_branches,
+                    'implicit': ER_phi_turn_on_N_W,
+                    'param': ER_phi_turn_on_N_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': ER_theta_corner_NE_branches,
+                'implicit': ER_theta_corner_NE,
+                'points': ER_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': ER_theta_corner_NW_branches,
+                'implicit': ER_theta_corner_NW,
+                'points': ER_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': ER_theta_corner_SW_branches,
+                'implicit': ER_theta_corner_SW,
+                'points': ER_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': ER_theta_entry_0,
+                'points': ER_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': ER_theta_entry_d,
+                'points': ER_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': ER_theta_heading_0,
+                'points': ER_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': ER_theta_heading_pi,
+                'points': ER_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': ER_theta_straight,
+                'points': ER_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': ER_theta_tangent_E_branches,
+                'implicit': ER_theta_tangent_E,
+                'points': ER_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': ER_theta_tangent_N_branches,
+                'implicit': ER_theta_tangent_N,
+                'points': ER_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': ER_theta_tangent_W_branches,
+                'implicit': ER_theta_tangent_W,
+                'points': ER_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': ER_theta_tie,
+                'points': ER_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': ER_theta_turn_on_E_branches,
+                'implicit': ER_theta_turn_on_E,
+                'points': ER_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': ER_theta_turn_on_N_branches,
+                'implicit': ER_theta_turn_on_N,
+                'points': ER_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': ER_theta_turn_on_S_branches,
+                'implicit': ER_theta_turn_on_S,
+                'points': ER_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': ER_theta_turn_on_W_branches,
+                'implicit': ER_theta_turn_on_W,
+                'points': ER_theta_turn_on_W_points,
+            },
+        },
         'turn_end': ER_turn_end,
         'turned': {
             'E': ER_turned_E,
@@ -3243,30 +11953,6 @@ KERNELS = {
         },
     },
     'NL': {
-        'curve': {
-            'corner_NE': NL_curve_corner_NE,
-            'corner_NW': NL_curve_corner_NW,
-            'corner_SW': NL_curve_corner_SW,
-            'tangent_E': NL_curve_tangent_E,
-            'tangent_N': NL_curve_tangent_N,
-            'tangent_W': NL_curve_tangent_W,
-            'turn_on_E': NL_curve_turn_on_E,
-            'turn_on_N': NL_curve_turn_on_N,
-            'turn_on_S': NL_curve_turn_on_S,
-            'turn_on_W': NL_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': NL_curve_corner_NE_branches,
-            'corner_NW': NL_curve_corner_NW_branches,
-            'corner_SW': NL_curve_corner_SW_branches,
-            'tangent_E': NL_curve_tangent_E_branches,
-            'tangent_N': NL_curve_tangent_N_branches,
-            'tangent_W': NL_curve_tangent_W_branches,
-            'turn_on_E': NL_curve_turn_on_E_branches,
-            'turn_on_N': NL_curve_turn_on_N_branches,
-            'turn_on_S': NL_curve_turn_on_S_branches,
-            'turn_on_W': NL_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': NL_exists_E,
             'S': NL_exists_S,
@@ -3278,42 +11964,6 @@ KERNELS = {
             'S': NL_exit_S,
             'W': NL_exit_W,
         },
-        'image': {
-            'E': {
-                '0': NL_image_entry0_E,
-                'd': NL_image_entryd_E,
-            },
-            'N': {
-                '0': NL_image_entry0_N,
-                'd': NL_image_entryd_N,
-            },
-            'S': {
-                '0': NL_image_entry0_S,
-                'd': NL_image_entryd_S,
-            },
-            'W': {
-                '0': NL_image_entry0_W,
-                'd': NL_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': NL_image_entry0_E_branches,
-                'd': NL_image_entryd_E_branches,
-            },
-            'N': {
-                '0': NL_image_entry0_N_branches,
-                'd': NL_image_entryd_N_branches,
-            },
-            'S': {
-                '0': NL_image_entry0_S_branches,
-                'd': NL_image_entryd_S_branches,
-            },
-            'W': {
-                '0': NL_image_entry0_W_branches,
-                'd': NL_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': NL_inverse_E,
             'N': NL_inverse_N,
@@ -3323,6 +11973,327 @@ KERNELS = {
         'level': NL_level,
         'level_curve_s': NL_level_curve_s,
         'level_curve_th': NL_level_curve_th,
+        'level_on': {
+            'entry_0': NL_level_on_entry_0,
+            'entry_d': NL_level_on_entry_d,
+            'heading_0': NL_level_on_heading_0,
+            'heading_pi': NL_level_on_heading_pi,
+            'straight': NL_level_on_straight,
+            'tangent_E': NL_level_on_tangent_E,
+            'tangent_N': NL_level_on_tangent_N,
+            'tangent_W': NL_level_on_tangent_W,
+            'tie': NL_level_on_tie,
+            'turn_on_E': NL_level_on_turn_on_E,
+            'turn_on_N': NL_level_on_turn_on_N,
+            'turn_on_S': NL_level_on_turn_on_S,
+            'turn_on_W': NL_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NW': {
+                    'branches': NL_phi_corner_NW_E_branches,
+                    'implicit': NL_phi_corner_NW_E,
+                    'param': NL_phi_corner_NW_E_param,
+                    'position': NL_phi_corner_NW_E_position,
+                },
+                'corner_SW': {
+                    'branches': NL_phi_corner_SW_E_branches,
+                    'implicit': NL_phi_corner_SW_E,
+                    'param': NL_phi_corner_SW_E_param,
+                    'position': NL_phi_corner_SW_E_position,
+                },
+                'entry_0': {
+                    'branches': NL_phi_entry_0_E_branches,
+                    'implicit': NL_phi_entry_0_E,
+                    'param': NL_phi_entry_0_E_param,
+                    'position': NL_phi_entry_0_E_position,
+                },
+                'entry_d': {
+                    'branches': NL_phi_entry_d_E_branches,
+                    'implicit': NL_phi_entry_d_E,
+                    'param': NL_phi_entry_d_E_param,
+                },
+                'heading_0': {
+                    'branches': NL_phi_heading_0_E_branches,
+                    'implicit': NL_phi_heading_0_E,
+                    'param': NL_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': NL_phi_heading_pi_E_branches,
+                    'implicit': NL_phi_heading_pi_E,
+                    'param': NL_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': NL_phi_tangent_E_E_branches,
+                    'implicit': NL_phi_tangent_E_E,
+                    'param': NL_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': NL_phi_tangent_N_E_branches,
+                    'implicit': NL_phi_tangent_N_E,
+                    'param': NL_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': NL_phi_tangent_W_E_branches,
+                    'implicit': NL_phi_tangent_W_E,
+                    'param': NL_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': NL_phi_tie_E_branches,
+                    'implicit': NL_phi_tie_E,
+                    'param': NL_phi_tie_E_param,
+                },
+                'turn_on_W': {
+                    'branches': NL_phi_turn_on_W_E_branches,
+                    'implicit': NL_phi_turn_on_W_E,
+                    'param': NL_phi_turn_on_W_E_param,
+                },
+            },
+            'N': {
+                'corner_SW': {
+                    'branches': NL_phi_corner_SW_N_branches,
+                    'implicit': NL_phi_corner_SW_N,
+                    'param': NL_phi_corner_SW_N_param,
+                    'position': NL_phi_corner_SW_N_position,
+                },
+                'entry_0': {
+                    'branches': NL_phi_entry_0_N_branches,
+                    'implicit': NL_phi_entry_0_N,
+                    'param': NL_phi_entry_0_N_param,
+                    'position': NL_phi_entry_0_N_position,
+                },
+                'entry_d': {
+                    'branches': NL_phi_entry_d_N_branches,
+                    'implicit': NL_phi_entry_d_N,
+                    'param': NL_phi_entry_d_N_param,
+                    'position': NL_phi_entry_d_N_position,
+                },
+                'heading_0': {
+                    'branches': NL_phi_heading_0_N_branches,
+                    'implicit': NL_phi_heading_0_N,
+                    'param': NL_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': NL_phi_heading_pi_N_branches,
+                    'implicit': NL_phi_heading_pi_N,
+                    'param': NL_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': NL_phi_tangent_E_N_branches,
+                    'implicit': NL_phi_tangent_E_N,
+                    'param': NL_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': NL_phi_tangent_N_N_branches,
+                    'implicit': NL_phi_tangent_N_N,
+                    'param': NL_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': NL_phi_tangent_W_N_branches,
+                    'implicit': NL_phi_tangent_W_N,
+                    'param': NL_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': NL_phi_tie_N_branches,
+                    'implicit': NL_phi_tie_N,
+                    'param': NL_phi_tie_N_param,
+                },
+                'turn_on_S': {
+                    'branches': NL_phi_turn_on_S_N_branches,
+                    'implicit': NL_phi_turn_on_S_N,
+                    'param': NL_phi_turn_on_S_N_param,
+                },
+            },
+            'S': {
+                'corner_NE': {
+                    'branches': NL_phi_corner_NE_S_branches,
+                    'implicit': NL_phi_corner_NE_S,
+                    'param': NL_phi_corner_NE_S_param,
+                    'position': NL_phi_corner_NE_S_position,
+                },
+                'corner_NW': {
+                    'branches': NL_phi_corner_NW_S_branches,
+                    'implicit': NL_phi_corner_NW_S,
+                    'param': NL_phi_corner_NW_S_param,
+                    'position': NL_phi_corner_NW_S_position,
+                },
+                'entry_0': {
+                    'branches': NL_phi_entry_0_S_branches,
+                    'implicit': NL_phi_entry_0_S,
+                    'param': NL_phi_entry_0_S_param,
+                },
+                'entry_d': {
+                    'branches': NL_phi_entry_d_S_branches,
+                    'implicit': NL_phi_entry_d_S,
+                    'param': NL_phi_entry_d_S_param,
+                },
+                'heading_0': {
+                    'branches': NL_phi_heading_0_S_branches,
+                    'implicit': NL_phi_heading_0_S,
+                    'param': NL_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': NL_phi_heading_pi_S_branches,
+                    'implicit': NL_phi_heading_pi_S,
+                    'param': NL_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': NL_phi_tangent_E_S_branches,
+                    'implicit': NL_phi_tangent_E_S,
+                    'param': NL_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': NL_phi_tangent_N_S_branches,
+                    'implicit': NL_phi_tangent_N_S,
+                    'param': NL_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': NL_phi_tangent_W_S_branches,
+                    'implicit': NL_phi_tangent_W_S,
+                    'param': NL_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': NL_phi_tie_S_branches,
+                    'implicit': NL_phi_tie_S,
+                    'param': NL_phi_tie_S_param,
+                },
+                'turn_on_N': {
+                    'branches': NL_phi_turn_on_N_S_branches,
+                    'implicit': NL_phi_turn_on_N_S,
+                    'param': NL_phi_turn_on_N_S_param,
+                },
+            },
+            'W': {
+                'corner_NE': {
+                    'branches': NL_phi_corner_NE_W_branches,
+                    'implicit': NL_phi_corner_NE_W,
+                    'param': NL_phi_corner_NE_W_param,
+                    'position': NL_phi_corner_NE_W_position,
+                },
+                'entry_0': {
+                    'branches': NL_phi_entry_0_W_branches,
+                    'implicit': NL_phi_entry_0_W,
+                    'param': NL_phi_entry_0_W_param,
+                },
+                'entry_d': {
+                    'branches': NL_phi_entry_d_W_branches,
+                    'implicit': NL_phi_entry_d_W,
+                    'param': NL_phi_entry_d_W_param,
+                    'position': NL_phi_entry_d_W_position,
+                },
+                'heading_0': {
+                    'branches': NL_phi_heading_0_W_branches,
+                    'implicit': NL_phi_heading_0_W,
+                    'param': NL_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': NL_phi_heading_pi_W_branches,
+                    'implicit': NL_phi_heading_pi_W,
+                    'param': NL_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': NL_phi_tangent_E_W_branches,
+                    'implicit': NL_phi_tangent_E_W,
+                    'param': NL_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': NL_phi_tangent_N_W_branches,
+                    'implicit': NL_phi_tangent_N_W,
+                    'param': NL_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': NL_phi_tangent_W_W_branches,
+                    'implicit': NL_phi_tangent_W_W,
+                    'param': NL_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': NL_phi_tie_W_branches,
+                    'implicit': NL_phi_tie_W,
+                    'param': NL_phi_tie_W_param,
+                },
+                'turn_on_E': {
+                    'branches': NL_phi_turn_on_E_W_branches,
+                    'implicit': NL_phi_turn_on_E_W,
+                    'param': NL_phi_turn_on_E_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': NL_theta_corner_NE_branches,
+                'implicit': NL_theta_corner_NE,
+                'points': NL_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': NL_theta_corner_NW_branches,
+                'implicit': NL_theta_corner_NW,
+                'points': NL_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': NL_theta_corner_SW_branches,
+                'implicit': NL_theta_corner_SW,
+                'points': NL_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': NL_theta_entry_0,
+                'points': NL_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': NL_theta_entry_d,
+                'points': NL_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': NL_theta_heading_0,
+                'points': NL_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': NL_theta_heading_pi,
+                'points': NL_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': NL_theta_straight,
+                'points': NL_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': NL_theta_tangent_E_branches,
+                'implicit': NL_theta_tangent_E,
+                'points': NL_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': NL_theta_tangent_N_branches,
+                'implicit': NL_theta_tangent_N,
+                'points': NL_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': NL_theta_tangent_W_branches,
+                'implicit': NL_theta_tangent_W,
+                'points': NL_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': NL_theta_tie,
+                'points': NL_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': NL_theta_turn_on_E_branches,
+                'implicit': NL_theta_turn_on_E,
+                'points': NL_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': NL_theta_turn_on_N_branches,
+                'implicit': NL_theta_turn_on_N,
+                'points': NL_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': NL_theta_turn_on_S_branches,
+                'implicit': NL_theta_turn_on_S,
+                'points': NL_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': NL_theta_turn_on_W_branches,
+                'implicit': NL_theta_turn_on_W,
+                'points': NL_theta_turn_on_W_points,
+            },
+        },
         'turn_end': NL_turn_end,
         'turned': {
             'E': NL_turned_E,
@@ -3333,30 +12304,6 @@ KERNELS = {
         },
     },
     'NR': {
-        'curve': {
-            'corner_NE': NR_curve_corner_NE,
-            'corner_NW': NR_curve_corner_NW,
-            'corner_SW': NR_curve_corner_SW,
-            'tangent_E': NR_curve_tangent_E,
-            'tangent_N': NR_curve_tangent_N,
-            'tangent_W': NR_curve_tangent_W,
-            'turn_on_E': NR_curve_turn_on_E,
-            'turn_on_N': NR_curve_turn_on_N,
-            'turn_on_S': NR_curve_turn_on_S,
-            'turn_on_W': NR_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': NR_curve_corner_NE_branches,
-            'corner_NW': NR_curve_corner_NW_branches,
-            'corner_SW': NR_curve_corner_SW_branches,
-            'tangent_E': NR_curve_tangent_E_branches,
-            'tangent_N': NR_curve_tangent_N_branches,
-            'tangent_W': NR_curve_tangent_W_branches,
-            'turn_on_E': NR_curve_turn_on_E_branches,
-            'turn_on_N': NR_curve_turn_on_N_branches,
-            'turn_on_S': NR_curve_turn_on_S_branches,
-            'turn_on_W': NR_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': NR_exists_E,
             'S': NR_exists_S,
@@ -3368,42 +12315,6 @@ KERNELS = {
             'S': NR_exit_S,
             'W': NR_exit_W,
         },
-        'image': {
-            'E': {
-                '0': NR_image_entry0_E,
-                'd': NR_image_entryd_E,
-            },
-            'N': {
-                '0': NR_image_entry0_N,
-                'd': NR_image_entryd_N,
-            },
-            'S': {
-                '0': NR_image_entry0_S,
-                'd': NR_image_entryd_S,
-            },
-            'W': {
-                '0': NR_image_entry0_W,
-                'd': NR_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': NR_image_entry0_E_branches,
-                'd': NR_image_entryd_E_branches,
-            },
-            'N': {
-                '0': NR_image_entry0_N_branches,
-                'd': NR_image_entryd_N_branches,
-            },
-            'S': {
-                '0': NR_image_entry0_S_branches,
-                'd': NR_image_entryd_S_branches,
-            },
-            'W': {
-                '0': NR_image_entry0_W_branches,
-                'd': NR_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': NR_inverse_E,
             'N': NR_inverse_N,
@@ -3413,6 +12324,327 @@ KERNELS = {
         'level': NR_level,
         'level_curve_s': NR_level_curve_s,
         'level_curve_th': NR_level_curve_th,
+        'level_on': {
+            'entry_0': NR_level_on_entry_0,
+            'entry_d': NR_level_on_entry_d,
+            'heading_0': NR_level_on_heading_0,
+            'heading_pi': NR_level_on_heading_pi,
+            'straight': NR_level_on_straight,
+            'tangent_E': NR_level_on_tangent_E,
+            'tangent_N': NR_level_on_tangent_N,
+            'tangent_W': NR_level_on_tangent_W,
+            'tie': NR_level_on_tie,
+            'turn_on_E': NR_level_on_turn_on_E,
+            'turn_on_N': NR_level_on_turn_on_N,
+            'turn_on_S': NR_level_on_turn_on_S,
+            'turn_on_W': NR_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NE': {
+                    'branches': NR_phi_corner_NE_E_branches,
+                    'implicit': NR_phi_corner_NE_E,
+                    'param': NR_phi_corner_NE_E_param,
+                    'position': NR_phi_corner_NE_E_position,
+                },
+                'entry_0': {
+                    'branches': NR_phi_entry_0_E_branches,
+                    'implicit': NR_phi_entry_0_E,
+                    'param': NR_phi_entry_0_E_param,
+                },
+                'entry_d': {
+                    'branches': NR_phi_entry_d_E_branches,
+                    'implicit': NR_phi_entry_d_E,
+                    'param': NR_phi_entry_d_E_param,
+                    'position': NR_phi_entry_d_E_position,
+                },
+                'heading_0': {
+                    'branches': NR_phi_heading_0_E_branches,
+                    'implicit': NR_phi_heading_0_E,
+                    'param': NR_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': NR_phi_heading_pi_E_branches,
+                    'implicit': NR_phi_heading_pi_E,
+                    'param': NR_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': NR_phi_tangent_E_E_branches,
+                    'implicit': NR_phi_tangent_E_E,
+                    'param': NR_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': NR_phi_tangent_N_E_branches,
+                    'implicit': NR_phi_tangent_N_E,
+                    'param': NR_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': NR_phi_tangent_W_E_branches,
+                    'implicit': NR_phi_tangent_W_E,
+                    'param': NR_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': NR_phi_tie_E_branches,
+                    'implicit': NR_phi_tie_E,
+                    'param': NR_phi_tie_E_param,
+                },
+                'turn_on_E': {
+                    'branches': NR_phi_turn_on_E_E_branches,
+                    'implicit': NR_phi_turn_on_E_E,
+                    'param': NR_phi_turn_on_E_E_param,
+                },
+            },
+            'N': {
+                'corner_SW': {
+                    'branches': NR_phi_corner_SW_N_branches,
+                    'implicit': NR_phi_corner_SW_N,
+                    'param': NR_phi_corner_SW_N_param,
+                    'position': NR_phi_corner_SW_N_position,
+                },
+                'entry_0': {
+                    'branches': NR_phi_entry_0_N_branches,
+                    'implicit': NR_phi_entry_0_N,
+                    'param': NR_phi_entry_0_N_param,
+                    'position': NR_phi_entry_0_N_position,
+                },
+                'entry_d': {
+                    'branches': NR_phi_entry_d_N_branches,
+                    'implicit': NR_phi_entry_d_N,
+                    'param': NR_phi_entry_d_N_param,
+                    'position': NR_phi_entry_d_N_position,
+                },
+                'heading_0': {
+                    'branches': NR_phi_heading_0_N_branches,
+                    'implicit': NR_phi_heading_0_N,
+                    'param': NR_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': NR_phi_heading_pi_N_branches,
+                    'implicit': NR_phi_heading_pi_N,
+                    'param': NR_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': NR_phi_tangent_E_N_branches,
+                    'implicit': NR_phi_tangent_E_N,
+                    'param': NR_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': NR_phi_tangent_N_N_branches,
+                    'implicit': NR_phi_tangent_N_N,
+                    'param': NR_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': NR_phi_tangent_W_N_branches,
+                    'implicit': NR_phi_tangent_W_N,
+                    'param': NR_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': NR_phi_tie_N_branches,
+                    'implicit': NR_phi_tie_N,
+                    'param': NR_phi_tie_N_param,
+                },
+                'turn_on_S': {
+                    'branches': NR_phi_turn_on_S_N_branches,
+                    'implicit': NR_phi_turn_on_S_N,
+                    'param': NR_phi_turn_on_S_N_param,
+                },
+            },
+            'S': {
+                'corner_NE': {
+                    'branches': NR_phi_corner_NE_S_branches,
+                    'implicit': NR_phi_corner_NE_S,
+                    'param': NR_phi_corner_NE_S_param,
+                    'position': NR_phi_corner_NE_S_position,
+                },
+                'corner_NW': {
+                    'branches': NR_phi_corner_NW_S_branches,
+                    'implicit': NR_phi_corner_NW_S,
+                    'param': NR_phi_corner_NW_S_param,
+                    'position': NR_phi_corner_NW_S_position,
+                },
+                'entry_0': {
+                    'branches': NR_phi_entry_0_S_branches,
+                    'implicit': NR_phi_entry_0_S,
+                    'param': NR_phi_entry_0_S_param,
+                },
+                'entry_d': {
+                    'branches': NR_phi_entry_d_S_branches,
+                    'implicit': NR_phi_entry_d_S,
+                    'param': NR_phi_entry_d_S_param,
+                },
+                'heading_0': {
+                    'branches': NR_phi_heading_0_S_branches,
+                    'implicit': NR_phi_heading_0_S,
+                    'param': NR_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': NR_phi_heading_pi_S_branches,
+                    'implicit': NR_phi_heading_pi_S,
+                    'param': NR_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': NR_phi_tangent_E_S_branches,
+                    'implicit': NR_phi_tangent_E_S,
+                    'param': NR_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': NR_phi_tangent_N_S_branches,
+                    'implicit': NR_phi_tangent_N_S,
+                    'param': NR_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': NR_phi_tangent_W_S_branches,
+                    'implicit': NR_phi_tangent_W_S,
+                    'param': NR_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': NR_phi_tie_S_branches,
+                    'implicit': NR_phi_tie_S,
+                    'param': NR_phi_tie_S_param,
+                },
+                'turn_on_N': {
+                    'branches': NR_phi_turn_on_N_S_branches,
+                    'implicit': NR_phi_turn_on_N_S,
+                    'param': NR_phi_turn_on_N_S_param,
+                },
+            },
+            'W': {
+                'corner_NW': {
+                    'branches': NR_phi_corner_NW_W_branches,
+                    'implicit': NR_phi_corner_NW_W,
+                    'param': NR_phi_corner_NW_W_param,
+                    'position': NR_phi_corner_NW_W_position,
+                },
+                'corner_SW': {
+                    'branches': NR_phi_corner_SW_W_branches,
+                    'implicit': NR_phi_corner_SW_W,
+                    'param': NR_phi_corner_SW_W_param,
+                    'position': NR_phi_corner_SW_W_position,
+                },
+                'entry_0': {
+                    'branches': NR_phi_entry_0_W_branches,
+                    'implicit': NR_phi_entry_0_W,
+                    'param': NR_phi_entry_0_W_param,
+                    'position': NR_phi_entry_0_W_position,
+                },
+                'entry_d': {
+                    'branches': NR_phi_entry_d_W_branches,
+                    'implicit': NR_phi_entry_d_W,
+                    'param': NR_phi_entry_d_W_param,
+                },
+                'heading_0': {
+                    'branches': NR_phi_heading_0_W_branches,
+                    'implicit': NR_phi_heading_0_W,
+                    'param': NR_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': NR_phi_heading_pi_W_branches,
+                    'implicit': NR_phi_heading_pi_W,
+                    'param': NR_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': NR_phi_tangent_E_W_branches,
+                    'implicit': NR_phi_tangent_E_W,
+                    'param': NR_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': NR_phi_tangent_N_W_branches,
+                    'implicit': NR_phi_tangent_N_W,
+                    'param': NR_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': NR_phi_tangent_W_W_branches,
+                    'implicit': NR_phi_tangent_W_W,
+                    'param': NR_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': NR_phi_tie_W_branches,
+                    'implicit': NR_phi_tie_W,
+                    'param': NR_phi_tie_W_param,
+                },
+                'turn_on_W': {
+                    'branches': NR_phi_turn_on_W_W_branches,
+                    'implicit': NR_phi_turn_on_W_W,
+                    'param': NR_phi_turn_on_W_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': NR_theta_corner_NE_branches,
+                'implicit': NR_theta_corner_NE,
+                'points': NR_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': NR_theta_corner_NW_branches,
+                'implicit': NR_theta_corner_NW,
+                'points': NR_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': NR_theta_corner_SW_branches,
+                'implicit': NR_theta_corner_SW,
+                'points': NR_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': NR_theta_entry_0,
+                'points': NR_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': NR_theta_entry_d,
+                'points': NR_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': NR_theta_heading_0,
+                'points': NR_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': NR_theta_heading_pi,
+                'points': NR_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': NR_theta_straight,
+                'points': NR_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': NR_theta_tangent_E_branches,
+                'implicit': NR_theta_tangent_E,
+                'points': NR_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': NR_theta_tangent_N_branches,
+                'implicit': NR_theta_tangent_N,
+                'points': NR_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': NR_theta_tangent_W_branches,
+                'implicit': NR_theta_tangent_W,
+                'points': NR_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': NR_theta_tie,
+                'points': NR_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': NR_theta_turn_on_E_branches,
+                'implicit': NR_theta_turn_on_E,
+                'points': NR_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': NR_theta_turn_on_N_branches,
+                'implicit': NR_theta_turn_on_N,
+                'points': NR_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': NR_theta_turn_on_S_branches,
+                'implicit': NR_theta_turn_on_S,
+                'points': NR_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': NR_theta_turn_on_W_branches,
+                'implicit': NR_theta_turn_on_W,
+                'points': NR_theta_turn_on_W_points,
+            },
+        },
         'turn_end': NR_turn_end,
         'turned': {
             'E': NR_turned_E,
@@ -3423,30 +12655,6 @@ KERNELS = {
         },
     },
     'SL': {
-        'curve': {
-            'corner_NE': SL_curve_corner_NE,
-            'corner_NW': SL_curve_corner_NW,
-            'corner_SW': SL_curve_corner_SW,
-            'tangent_E': SL_curve_tangent_E,
-            'tangent_N': SL_curve_tangent_N,
-            'tangent_W': SL_curve_tangent_W,
-            'turn_on_E': SL_curve_turn_on_E,
-            'turn_on_N': SL_curve_turn_on_N,
-            'turn_on_S': SL_curve_turn_on_S,
-            'turn_on_W': SL_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': SL_curve_corner_NE_branches,
-            'corner_NW': SL_curve_corner_NW_branches,
-            'corner_SW': SL_curve_corner_SW_branches,
-            'tangent_E': SL_curve_tangent_E_branches,
-            'tangent_N': SL_curve_tangent_N_branches,
-            'tangent_W': SL_curve_tangent_W_branches,
-            'turn_on_E': SL_curve_turn_on_E_branches,
-            'turn_on_N': SL_curve_turn_on_N_branches,
-            'turn_on_S': SL_curve_turn_on_S_branches,
-            'turn_on_W': SL_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': SL_exists_E,
             'N': SL_exists_N,
@@ -3458,42 +12666,6 @@ KERNELS = {
             'S': SL_exit_S,
             'W': SL_exit_W,
         },
-        'image': {
-            'E': {
-                '0': SL_image_entry0_E,
-                'd': SL_image_entryd_E,
-            },
-            'N': {
-                '0': SL_image_entry0_N,
-                'd': SL_image_entryd_N,
-            },
-            'S': {
-                '0': SL_image_entry0_S,
-                'd': SL_image_entryd_S,
-            },
-            'W': {
-                '0': SL_image_entry0_W,
-                'd': SL_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': SL_image_entry0_E_branches,
-                'd': SL_image_entryd_E_branches,
-            },
-            'N': {
-                '0': SL_image_entry0_N_branches,
-                'd': SL_image_entryd_N_branches,
-            },
-            'S': {
-                '0': SL_image_entry0_S_branches,
-                'd': SL_image_entryd_S_branches,
-            },
-            'W': {
-                '0': SL_image_entry0_W_branches,
-                'd': SL_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': SL_inverse_E,
             'N': SL_inverse_N,
@@ -3503,6 +12675,327 @@ KERNELS = {
         'level': SL_level,
         'level_curve_s': SL_level_curve_s,
         'level_curve_th': SL_level_curve_th,
+        'level_on': {
+            'entry_0': SL_level_on_entry_0,
+            'entry_d': SL_level_on_entry_d,
+            'heading_0': SL_level_on_heading_0,
+            'heading_pi': SL_level_on_heading_pi,
+            'straight': SL_level_on_straight,
+            'tangent_E': SL_level_on_tangent_E,
+            'tangent_N': SL_level_on_tangent_N,
+            'tangent_W': SL_level_on_tangent_W,
+            'tie': SL_level_on_tie,
+            'turn_on_E': SL_level_on_turn_on_E,
+            'turn_on_N': SL_level_on_turn_on_N,
+            'turn_on_S': SL_level_on_turn_on_S,
+            'turn_on_W': SL_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NE': {
+                    'branches': SL_phi_corner_NE_E_branches,
+                    'implicit': SL_phi_corner_NE_E,
+                    'param': SL_phi_corner_NE_E_param,
+                    'position': SL_phi_corner_NE_E_position,
+                },
+                'entry_0': {
+                    'branches': SL_phi_entry_0_E_branches,
+                    'implicit': SL_phi_entry_0_E,
+                    'param': SL_phi_entry_0_E_param,
+                },
+                'entry_d': {
+                    'branches': SL_phi_entry_d_E_branches,
+                    'implicit': SL_phi_entry_d_E,
+                    'param': SL_phi_entry_d_E_param,
+                    'position': SL_phi_entry_d_E_position,
+                },
+                'heading_0': {
+                    'branches': SL_phi_heading_0_E_branches,
+                    'implicit': SL_phi_heading_0_E,
+                    'param': SL_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': SL_phi_heading_pi_E_branches,
+                    'implicit': SL_phi_heading_pi_E,
+                    'param': SL_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': SL_phi_tangent_E_E_branches,
+                    'implicit': SL_phi_tangent_E_E,
+                    'param': SL_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': SL_phi_tangent_N_E_branches,
+                    'implicit': SL_phi_tangent_N_E,
+                    'param': SL_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': SL_phi_tangent_W_E_branches,
+                    'implicit': SL_phi_tangent_W_E,
+                    'param': SL_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': SL_phi_tie_E_branches,
+                    'implicit': SL_phi_tie_E,
+                    'param': SL_phi_tie_E_param,
+                },
+                'turn_on_E': {
+                    'branches': SL_phi_turn_on_E_E_branches,
+                    'implicit': SL_phi_turn_on_E_E,
+                    'param': SL_phi_turn_on_E_E_param,
+                },
+            },
+            'N': {
+                'corner_NE': {
+                    'branches': SL_phi_corner_NE_N_branches,
+                    'implicit': SL_phi_corner_NE_N,
+                    'param': SL_phi_corner_NE_N_param,
+                    'position': SL_phi_corner_NE_N_position,
+                },
+                'corner_NW': {
+                    'branches': SL_phi_corner_NW_N_branches,
+                    'implicit': SL_phi_corner_NW_N,
+                    'param': SL_phi_corner_NW_N_param,
+                    'position': SL_phi_corner_NW_N_position,
+                },
+                'entry_0': {
+                    'branches': SL_phi_entry_0_N_branches,
+                    'implicit': SL_phi_entry_0_N,
+                    'param': SL_phi_entry_0_N_param,
+                },
+                'entry_d': {
+                    'branches': SL_phi_entry_d_N_branches,
+                    'implicit': SL_phi_entry_d_N,
+                    'param': SL_phi_entry_d_N_param,
+                },
+                'heading_0': {
+                    'branches': SL_phi_heading_0_N_branches,
+                    'implicit': SL_phi_heading_0_N,
+                    'param': SL_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': SL_phi_heading_pi_N_branches,
+                    'implicit': SL_phi_heading_pi_N,
+                    'param': SL_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': SL_phi_tangent_E_N_branches,
+                    'implicit': SL_phi_tangent_E_N,
+                    'param': SL_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': SL_phi_tangent_N_N_branches,
+                    'implicit': SL_phi_tangent_N_N,
+                    'param': SL_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': SL_phi_tangent_W_N_branches,
+                    'implicit': SL_phi_tangent_W_N,
+                    'param': SL_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': SL_phi_tie_N_branches,
+                    'implicit': SL_phi_tie_N,
+                    'param': SL_phi_tie_N_param,
+                },
+                'turn_on_N': {
+                    'branches': SL_phi_turn_on_N_N_branches,
+                    'implicit': SL_phi_turn_on_N_N,
+                    'param': SL_phi_turn_on_N_N_param,
+                },
+            },
+            'S': {
+                'corner_SW': {
+                    'branches': SL_phi_corner_SW_S_branches,
+                    'implicit': SL_phi_corner_SW_S,
+                    'param': SL_phi_corner_SW_S_param,
+                    'position': SL_phi_corner_SW_S_position,
+                },
+                'entry_0': {
+                    'branches': SL_phi_entry_0_S_branches,
+                    'implicit': SL_phi_entry_0_S,
+                    'param': SL_phi_entry_0_S_param,
+                    'position': SL_phi_entry_0_S_position,
+                },
+                'entry_d': {
+                    'branches': SL_phi_entry_d_S_branches,
+                    'implicit': SL_phi_entry_d_S,
+                    'param': SL_phi_entry_d_S_param,
+                    'position': SL_phi_entry_d_S_position,
+                },
+                'heading_0': {
+                    'branches': SL_phi_heading_0_S_branches,
+                    'implicit': SL_phi_heading_0_S,
+                    'param': SL_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': SL_phi_heading_pi_S_branches,
+                    'implicit': SL_phi_heading_pi_S,
+                    'param': SL_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': SL_phi_tangent_E_S_branches,
+                    'implicit': SL_phi_tangent_E_S,
+                    'param': SL_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': SL_phi_tangent_N_S_branches,
+                    'implicit': SL_phi_tangent_N_S,
+                    'param': SL_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': SL_phi_tangent_W_S_branches,
+                    'implicit': SL_phi_tangent_W_S,
+                    'param': SL_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': SL_phi_tie_S_branches,
+                    'implicit': SL_phi_tie_S,
+                    'param': SL_phi_tie_S_param,
+                },
+                'turn_on_S': {
+                    'branches': SL_phi_turn_on_S_S_branches,
+                    'implicit': SL_phi_turn_on_S_S,
+                    'param': SL_phi_turn_on_S_S_param,
+                },
+            },
+            'W': {
+                'corner_NW': {
+                    'branches': SL_phi_corner_NW_W_branches,
+                    'implicit': SL_phi_corner_NW_W,
+                    'param': SL_phi_corner_NW_W_param,
+                    'position': SL_phi_corner_NW_W_position,
+                },
+                'corner_SW': {
+                    'branches': SL_phi_corner_SW_W_branches,
+                    'implicit': SL_phi_corner_SW_W,
+                    'param': SL_phi_corner_SW_W_param,
+                    'position': SL_phi_corner_SW_W_position,
+                },
+                'entry_0': {
+                    'branches': SL_phi_entry_0_W_branches,
+                    'implicit': SL_phi_entry_0_W,
+                    'param': SL_phi_entry_0_W_param,
+                    'position': SL_phi_entry_0_W_position,
+                },
+                'entry_d': {
+                    'branches': SL_phi_entry_d_W_branches,
+                    'implicit': SL_phi_entry_d_W,
+                    'param': SL_phi_entry_d_W_param,
+                },
+                'heading_0': {
+                    'branches': SL_phi_heading_0_W_branches,
+                    'implicit': SL_phi_heading_0_W,
+                    'param': SL_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': SL_phi_heading_pi_W_branches,
+                    'implicit': SL_phi_heading_pi_W,
+                    'param': SL_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': SL_phi_tangent_E_W_branches,
+                    'implicit': SL_phi_tangent_E_W,
+                    'param': SL_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': SL_phi_tangent_N_W_branches,
+                    'implicit': SL_phi_tangent_N_W,
+                    'param': SL_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': SL_phi_tangent_W_W_branches,
+                    'implicit': SL_phi_tangent_W_W,
+                    'param': SL_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': SL_phi_tie_W_branches,
+                    'implicit': SL_phi_tie_W,
+                    'param': SL_phi_tie_W_param,
+                },
+                'turn_on_W': {
+                    'branches': SL_phi_turn_on_W_W_branches,
+                    'implicit': SL_phi_turn_on_W_W,
+                    'param': SL_phi_turn_on_W_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': SL_theta_corner_NE_branches,
+                'implicit': SL_theta_corner_NE,
+                'points': SL_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': SL_theta_corner_NW_branches,
+                'implicit': SL_theta_corner_NW,
+                'points': SL_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': SL_theta_corner_SW_branches,
+                'implicit': SL_theta_corner_SW,
+                'points': SL_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': SL_theta_entry_0,
+                'points': SL_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': SL_theta_entry_d,
+                'points': SL_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': SL_theta_heading_0,
+                'points': SL_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': SL_theta_heading_pi,
+                'points': SL_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': SL_theta_straight,
+                'points': SL_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': SL_theta_tangent_E_branches,
+                'implicit': SL_theta_tangent_E,
+                'points': SL_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': SL_theta_tangent_N_branches,
+                'implicit': SL_theta_tangent_N,
+                'points': SL_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': SL_theta_tangent_W_branches,
+                'implicit': SL_theta_tangent_W,
+                'points': SL_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': SL_theta_tie,
+                'points': SL_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': SL_theta_turn_on_E_branches,
+                'implicit': SL_theta_turn_on_E,
+                'points': SL_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': SL_theta_turn_on_N_branches,
+                'implicit': SL_theta_turn_on_N,
+                'points': SL_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': SL_theta_turn_on_S_branches,
+                'implicit': SL_theta_turn_on_S,
+                'points': SL_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': SL_theta_turn_on_W_branches,
+                'implicit': SL_theta_turn_on_W,
+                'points': SL_theta_turn_on_W_points,
+            },
+        },
         'turn_end': SL_turn_end,
         'turned': {
             'E': SL_turned_E,
@@ -3513,30 +13006,6 @@ KERNELS = {
         },
     },
     'SR': {
-        'curve': {
-            'corner_NE': SR_curve_corner_NE,
-            'corner_NW': SR_curve_corner_NW,
-            'corner_SW': SR_curve_corner_SW,
-            'tangent_E': SR_curve_tangent_E,
-            'tangent_N': SR_curve_tangent_N,
-            'tangent_W': SR_curve_tangent_W,
-            'turn_on_E': SR_curve_turn_on_E,
-            'turn_on_N': SR_curve_turn_on_N,
-            'turn_on_S': SR_curve_turn_on_S,
-            'turn_on_W': SR_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': SR_curve_corner_NE_branches,
-            'corner_NW': SR_curve_corner_NW_branches,
-            'corner_SW': SR_curve_corner_SW_branches,
-            'tangent_E': SR_curve_tangent_E_branches,
-            'tangent_N': SR_curve_tangent_N_branches,
-            'tangent_W': SR_curve_tangent_W_branches,
-            'turn_on_E': SR_curve_turn_on_E_branches,
-            'turn_on_N': SR_curve_turn_on_N_branches,
-            'turn_on_S': SR_curve_turn_on_S_branches,
-            'turn_on_W': SR_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': SR_exists_E,
             'N': SR_exists_N,
@@ -3548,42 +13017,6 @@ KERNELS = {
             'S': SR_exit_S,
             'W': SR_exit_W,
         },
-        'image': {
-            'E': {
-                '0': SR_image_entry0_E,
-                'd': SR_image_entryd_E,
-            },
-            'N': {
-                '0': SR_image_entry0_N,
-                'd': SR_image_entryd_N,
-            },
-            'S': {
-                '0': SR_image_entry0_S,
-                'd': SR_image_entryd_S,
-            },
-            'W': {
-                '0': SR_image_entry0_W,
-                'd': SR_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': SR_image_entry0_E_branches,
-                'd': SR_image_entryd_E_branches,
-            },
-            'N': {
-                '0': SR_image_entry0_N_branches,
-                'd': SR_image_entryd_N_branches,
-            },
-            'S': {
-                '0': SR_image_entry0_S_branches,
-                'd': SR_image_entryd_S_branches,
-            },
-            'W': {
-                '0': SR_image_entry0_W_branches,
-                'd': SR_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': SR_inverse_E,
             'N': SR_inverse_N,
@@ -3593,6 +13026,327 @@ KERNELS = {
         'level': SR_level,
         'level_curve_s': SR_level_curve_s,
         'level_curve_th': SR_level_curve_th,
+        'level_on': {
+            'entry_0': SR_level_on_entry_0,
+            'entry_d': SR_level_on_entry_d,
+            'heading_0': SR_level_on_heading_0,
+            'heading_pi': SR_level_on_heading_pi,
+            'straight': SR_level_on_straight,
+            'tangent_E': SR_level_on_tangent_E,
+            'tangent_N': SR_level_on_tangent_N,
+            'tangent_W': SR_level_on_tangent_W,
+            'tie': SR_level_on_tie,
+            'turn_on_E': SR_level_on_turn_on_E,
+            'turn_on_N': SR_level_on_turn_on_N,
+            'turn_on_S': SR_level_on_turn_on_S,
+            'turn_on_W': SR_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NW': {
+                    'branches': SR_phi_corner_NW_E_branches,
+                    'implicit': SR_phi_corner_NW_E,
+                    'param': SR_phi_corner_NW_E_param,
+                    'position': SR_phi_corner_NW_E_position,
+                },
+                'corner_SW': {
+                    'branches': SR_phi_corner_SW_E_branches,
+                    'implicit': SR_phi_corner_SW_E,
+                    'param': SR_phi_corner_SW_E_param,
+                    'position': SR_phi_corner_SW_E_position,
+                },
+                'entry_0': {
+                    'branches': SR_phi_entry_0_E_branches,
+                    'implicit': SR_phi_entry_0_E,
+                    'param': SR_phi_entry_0_E_param,
+                    'position': SR_phi_entry_0_E_position,
+                },
+                'entry_d': {
+                    'branches': SR_phi_entry_d_E_branches,
+                    'implicit': SR_phi_entry_d_E,
+                    'param': SR_phi_entry_d_E_param,
+                },
+                'heading_0': {
+                    'branches': SR_phi_heading_0_E_branches,
+                    'implicit': SR_phi_heading_0_E,
+                    'param': SR_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': SR_phi_heading_pi_E_branches,
+                    'implicit': SR_phi_heading_pi_E,
+                    'param': SR_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': SR_phi_tangent_E_E_branches,
+                    'implicit': SR_phi_tangent_E_E,
+                    'param': SR_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': SR_phi_tangent_N_E_branches,
+                    'implicit': SR_phi_tangent_N_E,
+                    'param': SR_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': SR_phi_tangent_W_E_branches,
+                    'implicit': SR_phi_tangent_W_E,
+                    'param': SR_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': SR_phi_tie_E_branches,
+                    'implicit': SR_phi_tie_E,
+                    'param': SR_phi_tie_E_param,
+                },
+                'turn_on_W': {
+                    'branches': SR_phi_turn_on_W_E_branches,
+                    'implicit': SR_phi_turn_on_W_E,
+                    'param': SR_phi_turn_on_W_E_param,
+                },
+            },
+            'N': {
+                'corner_NE': {
+                    'branches': SR_phi_corner_NE_N_branches,
+                    'implicit': SR_phi_corner_NE_N,
+                    'param': SR_phi_corner_NE_N_param,
+                    'position': SR_phi_corner_NE_N_position,
+                },
+                'corner_NW': {
+                    'branches': SR_phi_corner_NW_N_branches,
+                    'implicit': SR_phi_corner_NW_N,
+                    'param': SR_phi_corner_NW_N_param,
+                    'position': SR_phi_corner_NW_N_position,
+                },
+                'entry_0': {
+                    'branches': SR_phi_entry_0_N_branches,
+                    'implicit': SR_phi_entry_0_N,
+                    'param': SR_phi_entry_0_N_param,
+                },
+                'entry_d': {
+                    'branches': SR_phi_entry_d_N_branches,
+                    'implicit': SR_phi_entry_d_N,
+                    'param': SR_phi_entry_d_N_param,
+                },
+                'heading_0': {
+                    'branches': SR_phi_heading_0_N_branches,
+                    'implicit': SR_phi_heading_0_N,
+                    'param': SR_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': SR_phi_heading_pi_N_branches,
+                    'implicit': SR_phi_heading_pi_N,
+                    'param': SR_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': SR_phi_tangent_E_N_branches,
+                    'implicit': SR_phi_tangent_E_N,
+                    'param': SR_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': SR_phi_tangent_N_N_branches,
+                    'implicit': SR_phi_tangent_N_N,
+                    'param': SR_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': SR_phi_tangent_W_N_branches,
+                    'implicit': SR_phi_tangent_W_N,
+                    'param': SR_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': SR_phi_tie_N_branches,
+                    'implicit': SR_phi_tie_N,
+                    'param': SR_phi_tie_N_param,
+                },
+                'turn_on_N': {
+                    'branches': SR_phi_turn_on_N_N_branches,
+                    'implicit': SR_phi_turn_on_N_N,
+                    'param': SR_phi_turn_on_N_N_param,
+                },
+            },
+            'S': {
+                'corner_SW': {
+                    'branches': SR_phi_corner_SW_S_branches,
+                    'implicit': SR_phi_corner_SW_S,
+                    'param': SR_phi_corner_SW_S_param,
+                    'position': SR_phi_corner_SW_S_position,
+                },
+                'entry_0': {
+                    'branches': SR_phi_entry_0_S_branches,
+                    'implicit': SR_phi_entry_0_S,
+                    'param': SR_phi_entry_0_S_param,
+                    'position': SR_phi_entry_0_S_position,
+                },
+                'entry_d': {
+                    'branches': SR_phi_entry_d_S_branches,
+                    'implicit': SR_phi_entry_d_S,
+                    'param': SR_phi_entry_d_S_param,
+                    'position': SR_phi_entry_d_S_position,
+                },
+                'heading_0': {
+                    'branches': SR_phi_heading_0_S_branches,
+                    'implicit': SR_phi_heading_0_S,
+                    'param': SR_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': SR_phi_heading_pi_S_branches,
+                    'implicit': SR_phi_heading_pi_S,
+                    'param': SR_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': SR_phi_tangent_E_S_branches,
+                    'implicit': SR_phi_tangent_E_S,
+                    'param': SR_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': SR_phi_tangent_N_S_branches,
+                    'implicit': SR_phi_tangent_N_S,
+                    'param': SR_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': SR_phi_tangent_W_S_branches,
+                    'implicit': SR_phi_tangent_W_S,
+                    'param': SR_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': SR_phi_tie_S_branches,
+                    'implicit': SR_phi_tie_S,
+                    'param': SR_phi_tie_S_param,
+                },
+                'turn_on_S': {
+                    'branches': SR_phi_turn_on_S_S_branches,
+                    'implicit': SR_phi_turn_on_S_S,
+                    'param': SR_phi_turn_on_S_S_param,
+                },
+            },
+            'W': {
+                'corner_NE': {
+                    'branches': SR_phi_corner_NE_W_branches,
+                    'implicit': SR_phi_corner_NE_W,
+                    'param': SR_phi_corner_NE_W_param,
+                    'position': SR_phi_corner_NE_W_position,
+                },
+                'entry_0': {
+                    'branches': SR_phi_entry_0_W_branches,
+                    'implicit': SR_phi_entry_0_W,
+                    'param': SR_phi_entry_0_W_param,
+                },
+                'entry_d': {
+                    'branches': SR_phi_entry_d_W_branches,
+                    'implicit': SR_phi_entry_d_W,
+                    'param': SR_phi_entry_d_W_param,
+                    'position': SR_phi_entry_d_W_position,
+                },
+                'heading_0': {
+                    'branches': SR_phi_heading_0_W_branches,
+                    'implicit': SR_phi_heading_0_W,
+                    'param': SR_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': SR_phi_heading_pi_W_branches,
+                    'implicit': SR_phi_heading_pi_W,
+                    'param': SR_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': SR_phi_tangent_E_W_branches,
+                    'implicit': SR_phi_tangent_E_W,
+                    'param': SR_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': SR_phi_tangent_N_W_branches,
+                    'implicit': SR_phi_tangent_N_W,
+                    'param': SR_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': SR_phi_tangent_W_W_branches,
+                    'implicit': SR_phi_tangent_W_W,
+                    'param': SR_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': SR_phi_tie_W_branches,
+                    'implicit': SR_phi_tie_W,
+                    'param': SR_phi_tie_W_param,
+                },
+                'turn_on_E': {
+                    'branches': SR_phi_turn_on_E_W_branches,
+                    'implicit': SR_phi_turn_on_E_W,
+                    'param': SR_phi_turn_on_E_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': SR_theta_corner_NE_branches,
+                'implicit': SR_theta_corner_NE,
+                'points': SR_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': SR_theta_corner_NW_branches,
+                'implicit': SR_theta_corner_NW,
+                'points': SR_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': SR_theta_corner_SW_branches,
+                'implicit': SR_theta_corner_SW,
+                'points': SR_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': SR_theta_entry_0,
+                'points': SR_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': SR_theta_entry_d,
+                'points': SR_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': SR_theta_heading_0,
+                'points': SR_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': SR_theta_heading_pi,
+                'points': SR_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': SR_theta_straight,
+                'points': SR_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': SR_theta_tangent_E_branches,
+                'implicit': SR_theta_tangent_E,
+                'points': SR_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': SR_theta_tangent_N_branches,
+                'implicit': SR_theta_tangent_N,
+                'points': SR_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': SR_theta_tangent_W_branches,
+                'implicit': SR_theta_tangent_W,
+                'points': SR_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': SR_theta_tie,
+                'points': SR_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': SR_theta_turn_on_E_branches,
+                'implicit': SR_theta_turn_on_E,
+                'points': SR_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': SR_theta_turn_on_N_branches,
+                'implicit': SR_theta_turn_on_N,
+                'points': SR_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': SR_theta_turn_on_S_branches,
+                'implicit': SR_theta_turn_on_S,
+                'points': SR_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': SR_theta_turn_on_W_branches,
+                'implicit': SR_theta_turn_on_W,
+                'points': SR_theta_turn_on_W_points,
+            },
+        },
         'turn_end': SR_turn_end,
         'turned': {
             'E': SR_turned_E,
@@ -3603,30 +13357,6 @@ KERNELS = {
         },
     },
     'WL': {
-        'curve': {
-            'corner_NE': WL_curve_corner_NE,
-            'corner_NW': WL_curve_corner_NW,
-            'corner_SW': WL_curve_corner_SW,
-            'tangent_E': WL_curve_tangent_E,
-            'tangent_N': WL_curve_tangent_N,
-            'tangent_W': WL_curve_tangent_W,
-            'turn_on_E': WL_curve_turn_on_E,
-            'turn_on_N': WL_curve_turn_on_N,
-            'turn_on_S': WL_curve_turn_on_S,
-            'turn_on_W': WL_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': WL_curve_corner_NE_branches,
-            'corner_NW': WL_curve_corner_NW_branches,
-            'corner_SW': WL_curve_corner_SW_branches,
-            'tangent_E': WL_curve_tangent_E_branches,
-            'tangent_N': WL_curve_tangent_N_branches,
-            'tangent_W': WL_curve_tangent_W_branches,
-            'turn_on_E': WL_curve_turn_on_E_branches,
-            'turn_on_N': WL_curve_turn_on_N_branches,
-            'turn_on_S': WL_curve_turn_on_S_branches,
-            'turn_on_W': WL_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': WL_exists_E,
             'N': WL_exists_N,
@@ -3638,42 +13368,6 @@ KERNELS = {
             'S': WL_exit_S,
             'W': WL_exit_W,
         },
-        'image': {
-            'E': {
-                '0': WL_image_entry0_E,
-                'd': WL_image_entryd_E,
-            },
-            'N': {
-                '0': WL_image_entry0_N,
-                'd': WL_image_entryd_N,
-            },
-            'S': {
-                '0': WL_image_entry0_S,
-                'd': WL_image_entryd_S,
-            },
-            'W': {
-                '0': WL_image_entry0_W,
-                'd': WL_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': WL_image_entry0_E_branches,
-                'd': WL_image_entryd_E_branches,
-            },
-            'N': {
-                '0': WL_image_entry0_N_branches,
-                'd': WL_image_entryd_N_branches,
-            },
-            'S': {
-                '0': WL_image_entry0_S_branches,
-                'd': WL_image_entryd_S_branches,
-            },
-            'W': {
-                '0': WL_image_entry0_W_branches,
-                'd': WL_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': WL_inverse_E,
             'N': WL_inverse_N,
@@ -3683,6 +13377,327 @@ KERNELS = {
         'level': WL_level,
         'level_curve_s': WL_level_curve_s,
         'level_curve_th': WL_level_curve_th,
+        'level_on': {
+            'entry_0': WL_level_on_entry_0,
+            'entry_d': WL_level_on_entry_d,
+            'heading_0': WL_level_on_heading_0,
+            'heading_pi': WL_level_on_heading_pi,
+            'straight': WL_level_on_straight,
+            'tangent_E': WL_level_on_tangent_E,
+            'tangent_N': WL_level_on_tangent_N,
+            'tangent_W': WL_level_on_tangent_W,
+            'tie': WL_level_on_tie,
+            'turn_on_E': WL_level_on_turn_on_E,
+            'turn_on_N': WL_level_on_turn_on_N,
+            'turn_on_S': WL_level_on_turn_on_S,
+            'turn_on_W': WL_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NE': {
+                    'branches': WL_phi_corner_NE_E_branches,
+                    'implicit': WL_phi_corner_NE_E,
+                    'param': WL_phi_corner_NE_E_param,
+                    'position': WL_phi_corner_NE_E_position,
+                },
+                'corner_NW': {
+                    'branches': WL_phi_corner_NW_E_branches,
+                    'implicit': WL_phi_corner_NW_E,
+                    'param': WL_phi_corner_NW_E_param,
+                    'position': WL_phi_corner_NW_E_position,
+                },
+                'entry_0': {
+                    'branches': WL_phi_entry_0_E_branches,
+                    'implicit': WL_phi_entry_0_E,
+                    'param': WL_phi_entry_0_E_param,
+                },
+                'entry_d': {
+                    'branches': WL_phi_entry_d_E_branches,
+                    'implicit': WL_phi_entry_d_E,
+                    'param': WL_phi_entry_d_E_param,
+                },
+                'heading_0': {
+                    'branches': WL_phi_heading_0_E_branches,
+                    'implicit': WL_phi_heading_0_E,
+                    'param': WL_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': WL_phi_heading_pi_E_branches,
+                    'implicit': WL_phi_heading_pi_E,
+                    'param': WL_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': WL_phi_tangent_E_E_branches,
+                    'implicit': WL_phi_tangent_E_E,
+                    'param': WL_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': WL_phi_tangent_N_E_branches,
+                    'implicit': WL_phi_tangent_N_E,
+                    'param': WL_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': WL_phi_tangent_W_E_branches,
+                    'implicit': WL_phi_tangent_W_E,
+                    'param': WL_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': WL_phi_tie_E_branches,
+                    'implicit': WL_phi_tie_E,
+                    'param': WL_phi_tie_E_param,
+                },
+                'turn_on_N': {
+                    'branches': WL_phi_turn_on_N_E_branches,
+                    'implicit': WL_phi_turn_on_N_E,
+                    'param': WL_phi_turn_on_N_E_param,
+                },
+            },
+            'N': {
+                'corner_NW': {
+                    'branches': WL_phi_corner_NW_N_branches,
+                    'implicit': WL_phi_corner_NW_N,
+                    'param': WL_phi_corner_NW_N_param,
+                    'position': WL_phi_corner_NW_N_position,
+                },
+                'corner_SW': {
+                    'branches': WL_phi_corner_SW_N_branches,
+                    'implicit': WL_phi_corner_SW_N,
+                    'param': WL_phi_corner_SW_N_param,
+                    'position': WL_phi_corner_SW_N_position,
+                },
+                'entry_0': {
+                    'branches': WL_phi_entry_0_N_branches,
+                    'implicit': WL_phi_entry_0_N,
+                    'param': WL_phi_entry_0_N_param,
+                    'position': WL_phi_entry_0_N_position,
+                },
+                'entry_d': {
+                    'branches': WL_phi_entry_d_N_branches,
+                    'implicit': WL_phi_entry_d_N,
+                    'param': WL_phi_entry_d_N_param,
+                },
+                'heading_0': {
+                    'branches': WL_phi_heading_0_N_branches,
+                    'implicit': WL_phi_heading_0_N,
+                    'param': WL_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': WL_phi_heading_pi_N_branches,
+                    'implicit': WL_phi_heading_pi_N,
+                    'param': WL_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': WL_phi_tangent_E_N_branches,
+                    'implicit': WL_phi_tangent_E_N,
+                    'param': WL_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': WL_phi_tangent_N_N_branches,
+                    'implicit': WL_phi_tangent_N_N,
+                    'param': WL_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': WL_phi_tangent_W_N_branches,
+                    'implicit': WL_phi_tangent_W_N,
+                    'param': WL_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': WL_phi_tie_N_branches,
+                    'implicit': WL_phi_tie_N,
+                    'param': WL_phi_tie_N_param,
+                },
+                'turn_on_W': {
+                    'branches': WL_phi_turn_on_W_N_branches,
+                    'implicit': WL_phi_turn_on_W_N,
+                    'param': WL_phi_turn_on_W_N_param,
+                },
+            },
+            'S': {
+                'corner_NE': {
+                    'branches': WL_phi_corner_NE_S_branches,
+                    'implicit': WL_phi_corner_NE_S,
+                    'param': WL_phi_corner_NE_S_param,
+                    'position': WL_phi_corner_NE_S_position,
+                },
+                'entry_0': {
+                    'branches': WL_phi_entry_0_S_branches,
+                    'implicit': WL_phi_entry_0_S,
+                    'param': WL_phi_entry_0_S_param,
+                },
+                'entry_d': {
+                    'branches': WL_phi_entry_d_S_branches,
+                    'implicit': WL_phi_entry_d_S,
+                    'param': WL_phi_entry_d_S_param,
+                    'position': WL_phi_entry_d_S_position,
+                },
+                'heading_0': {
+                    'branches': WL_phi_heading_0_S_branches,
+                    'implicit': WL_phi_heading_0_S,
+                    'param': WL_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': WL_phi_heading_pi_S_branches,
+                    'implicit': WL_phi_heading_pi_S,
+                    'param': WL_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': WL_phi_tangent_E_S_branches,
+                    'implicit': WL_phi_tangent_E_S,
+                    'param': WL_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': WL_phi_tangent_N_S_branches,
+                    'implicit': WL_phi_tangent_N_S,
+                    'param': WL_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': WL_phi_tangent_W_S_branches,
+                    'implicit': WL_phi_tangent_W_S,
+                    'param': WL_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': WL_phi_tie_S_branches,
+                    'implicit': WL_phi_tie_S,
+                    'param': WL_phi_tie_S_param,
+                },
+                'turn_on_E': {
+                    'branches': WL_phi_turn_on_E_S_branches,
+                    'implicit': WL_phi_turn_on_E_S,
+                    'param': WL_phi_turn_on_E_S_param,
+                },
+            },
+            'W': {
+                'corner_SW': {
+                    'branches': WL_phi_corner_SW_W_branches,
+                    'implicit': WL_phi_corner_SW_W,
+                    'param': WL_phi_corner_SW_W_param,
+                    'position': WL_phi_corner_SW_W_position,
+                },
+                'entry_0': {
+                    'branches': WL_phi_entry_0_W_branches,
+                    'implicit': WL_phi_entry_0_W,
+                    'param': WL_phi_entry_0_W_param,
+                    'position': WL_phi_entry_0_W_position,
+                },
+                'entry_d': {
+                    'branches': WL_phi_entry_d_W_branches,
+                    'implicit': WL_phi_entry_d_W,
+                    'param': WL_phi_entry_d_W_param,
+                    'position': WL_phi_entry_d_W_position,
+                },
+                'heading_0': {
+                    'branches': WL_phi_heading_0_W_branches,
+                    'implicit': WL_phi_heading_0_W,
+                    'param': WL_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': WL_phi_heading_pi_W_branches,
+                    'implicit': WL_phi_heading_pi_W,
+                    'param': WL_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': WL_phi_tangent_E_W_branches,
+                    'implicit': WL_phi_tangent_E_W,
+                    'param': WL_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': WL_phi_tangent_N_W_branches,
+                    'implicit': WL_phi_tangent_N_W,
+                    'param': WL_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': WL_phi_tangent_W_W_branches,
+                    'implicit': WL_phi_tangent_W_W,
+                    'param': WL_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': WL_phi_tie_W_branches,
+                    'implicit': WL_phi_tie_W,
+                    'param': WL_phi_tie_W_param,
+                },
+                'turn_on_S': {
+                    'branches': WL_phi_turn_on_S_W_branches,
+                    'implicit': WL_phi_turn_on_S_W,
+                    'param': WL_phi_turn_on_S_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': WL_theta_corner_NE_branches,
+                'implicit': WL_theta_corner_NE,
+                'points': WL_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': WL_theta_corner_NW_branches,
+                'implicit': WL_theta_corner_NW,
+                'points': WL_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': WL_theta_corner_SW_branches,
+                'implicit': WL_theta_corner_SW,
+                'points': WL_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': WL_theta_entry_0,
+                'points': WL_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': WL_theta_entry_d,
+                'points': WL_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': WL_theta_heading_0,
+                'points': WL_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': WL_theta_heading_pi,
+                'points': WL_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': WL_theta_straight,
+                'points': WL_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': WL_theta_tangent_E_branches,
+                'implicit': WL_theta_tangent_E,
+                'points': WL_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': WL_theta_tangent_N_branches,
+                'implicit': WL_theta_tangent_N,
+                'points': WL_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': WL_theta_tangent_W_branches,
+                'implicit': WL_theta_tangent_W,
+                'points': WL_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': WL_theta_tie,
+                'points': WL_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': WL_theta_turn_on_E_branches,
+                'implicit': WL_theta_turn_on_E,
+                'points': WL_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': WL_theta_turn_on_N_branches,
+                'implicit': WL_theta_turn_on_N,
+                'points': WL_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': WL_theta_turn_on_S_branches,
+                'implicit': WL_theta_turn_on_S,
+                'points': WL_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': WL_theta_turn_on_W_branches,
+                'implicit': WL_theta_turn_on_W,
+                'points': WL_theta_turn_on_W_points,
+            },
+        },
         'turn_end': WL_turn_end,
         'turned': {
             'E': WL_turned_E,
@@ -3693,30 +13708,6 @@ KERNELS = {
         },
     },
     'WR': {
-        'curve': {
-            'corner_NE': WR_curve_corner_NE,
-            'corner_NW': WR_curve_corner_NW,
-            'corner_SW': WR_curve_corner_SW,
-            'tangent_E': WR_curve_tangent_E,
-            'tangent_N': WR_curve_tangent_N,
-            'tangent_W': WR_curve_tangent_W,
-            'turn_on_E': WR_curve_turn_on_E,
-            'turn_on_N': WR_curve_turn_on_N,
-            'turn_on_S': WR_curve_turn_on_S,
-            'turn_on_W': WR_curve_turn_on_W,
-        },
-        'curve_branches': {
-            'corner_NE': WR_curve_corner_NE_branches,
-            'corner_NW': WR_curve_corner_NW_branches,
-            'corner_SW': WR_curve_corner_SW_branches,
-            'tangent_E': WR_curve_tangent_E_branches,
-            'tangent_N': WR_curve_tangent_N_branches,
-            'tangent_W': WR_curve_tangent_W_branches,
-            'turn_on_E': WR_curve_turn_on_E_branches,
-            'turn_on_N': WR_curve_turn_on_N_branches,
-            'turn_on_S': WR_curve_turn_on_S_branches,
-            'turn_on_W': WR_curve_turn_on_W_branches,
-        },
         'exists': {
             'E': WR_exists_E,
             'N': WR_exists_N,
@@ -3728,42 +13719,6 @@ KERNELS = {
             'S': WR_exit_S,
             'W': WR_exit_W,
         },
-        'image': {
-            'E': {
-                '0': WR_image_entry0_E,
-                'd': WR_image_entryd_E,
-            },
-            'N': {
-                '0': WR_image_entry0_N,
-                'd': WR_image_entryd_N,
-            },
-            'S': {
-                '0': WR_image_entry0_S,
-                'd': WR_image_entryd_S,
-            },
-            'W': {
-                '0': WR_image_entry0_W,
-                'd': WR_image_entryd_W,
-            },
-        },
-        'image_branches': {
-            'E': {
-                '0': WR_image_entry0_E_branches,
-                'd': WR_image_entryd_E_branches,
-            },
-            'N': {
-                '0': WR_image_entry0_N_branches,
-                'd': WR_image_entryd_N_branches,
-            },
-            'S': {
-                '0': WR_image_entry0_S_branches,
-                'd': WR_image_entryd_S_branches,
-            },
-            'W': {
-                '0': WR_image_entry0_W_branches,
-                'd': WR_image_entryd_W_branches,
-            },
-        },
         'inverse': {
             'E': WR_inverse_E,
             'N': WR_inverse_N,
@@ -3773,6 +13728,327 @@ KERNELS = {
         'level': WR_level,
         'level_curve_s': WR_level_curve_s,
         'level_curve_th': WR_level_curve_th,
+        'level_on': {
+            'entry_0': WR_level_on_entry_0,
+            'entry_d': WR_level_on_entry_d,
+            'heading_0': WR_level_on_heading_0,
+            'heading_pi': WR_level_on_heading_pi,
+            'straight': WR_level_on_straight,
+            'tangent_E': WR_level_on_tangent_E,
+            'tangent_N': WR_level_on_tangent_N,
+            'tangent_W': WR_level_on_tangent_W,
+            'tie': WR_level_on_tie,
+            'turn_on_E': WR_level_on_turn_on_E,
+            'turn_on_N': WR_level_on_turn_on_N,
+            'turn_on_S': WR_level_on_turn_on_S,
+            'turn_on_W': WR_level_on_turn_on_W,
+        },
+        'phi': {
+            'E': {
+                'corner_NE': {
+                    'branches': WR_phi_corner_NE_E_branches,
+                    'implicit': WR_phi_corner_NE_E,
+                    'param': WR_phi_corner_NE_E_param,
+                    'position': WR_phi_corner_NE_E_position,
+                },
+                'corner_NW': {
+                    'branches': WR_phi_corner_NW_E_branches,
+                    'implicit': WR_phi_corner_NW_E,
+                    'param': WR_phi_corner_NW_E_param,
+                    'position': WR_phi_corner_NW_E_position,
+                },
+                'entry_0': {
+                    'branches': WR_phi_entry_0_E_branches,
+                    'implicit': WR_phi_entry_0_E,
+                    'param': WR_phi_entry_0_E_param,
+                },
+                'entry_d': {
+                    'branches': WR_phi_entry_d_E_branches,
+                    'implicit': WR_phi_entry_d_E,
+                    'param': WR_phi_entry_d_E_param,
+                },
+                'heading_0': {
+                    'branches': WR_phi_heading_0_E_branches,
+                    'implicit': WR_phi_heading_0_E,
+                    'param': WR_phi_heading_0_E_param,
+                },
+                'heading_pi': {
+                    'branches': WR_phi_heading_pi_E_branches,
+                    'implicit': WR_phi_heading_pi_E,
+                    'param': WR_phi_heading_pi_E_param,
+                },
+                'tangent_E': {
+                    'branches': WR_phi_tangent_E_E_branches,
+                    'implicit': WR_phi_tangent_E_E,
+                    'param': WR_phi_tangent_E_E_param,
+                },
+                'tangent_N': {
+                    'branches': WR_phi_tangent_N_E_branches,
+                    'implicit': WR_phi_tangent_N_E,
+                    'param': WR_phi_tangent_N_E_param,
+                },
+                'tangent_W': {
+                    'branches': WR_phi_tangent_W_E_branches,
+                    'implicit': WR_phi_tangent_W_E,
+                    'param': WR_phi_tangent_W_E_param,
+                },
+                'tie': {
+                    'branches': WR_phi_tie_E_branches,
+                    'implicit': WR_phi_tie_E,
+                    'param': WR_phi_tie_E_param,
+                },
+                'turn_on_N': {
+                    'branches': WR_phi_turn_on_N_E_branches,
+                    'implicit': WR_phi_turn_on_N_E,
+                    'param': WR_phi_turn_on_N_E_param,
+                },
+            },
+            'N': {
+                'corner_NE': {
+                    'branches': WR_phi_corner_NE_N_branches,
+                    'implicit': WR_phi_corner_NE_N,
+                    'param': WR_phi_corner_NE_N_param,
+                    'position': WR_phi_corner_NE_N_position,
+                },
+                'entry_0': {
+                    'branches': WR_phi_entry_0_N_branches,
+                    'implicit': WR_phi_entry_0_N,
+                    'param': WR_phi_entry_0_N_param,
+                },
+                'entry_d': {
+                    'branches': WR_phi_entry_d_N_branches,
+                    'implicit': WR_phi_entry_d_N,
+                    'param': WR_phi_entry_d_N_param,
+                    'position': WR_phi_entry_d_N_position,
+                },
+                'heading_0': {
+                    'branches': WR_phi_heading_0_N_branches,
+                    'implicit': WR_phi_heading_0_N,
+                    'param': WR_phi_heading_0_N_param,
+                },
+                'heading_pi': {
+                    'branches': WR_phi_heading_pi_N_branches,
+                    'implicit': WR_phi_heading_pi_N,
+                    'param': WR_phi_heading_pi_N_param,
+                },
+                'tangent_E': {
+                    'branches': WR_phi_tangent_E_N_branches,
+                    'implicit': WR_phi_tangent_E_N,
+                    'param': WR_phi_tangent_E_N_param,
+                },
+                'tangent_N': {
+                    'branches': WR_phi_tangent_N_N_branches,
+                    'implicit': WR_phi_tangent_N_N,
+                    'param': WR_phi_tangent_N_N_param,
+                },
+                'tangent_W': {
+                    'branches': WR_phi_tangent_W_N_branches,
+                    'implicit': WR_phi_tangent_W_N,
+                    'param': WR_phi_tangent_W_N_param,
+                },
+                'tie': {
+                    'branches': WR_phi_tie_N_branches,
+                    'implicit': WR_phi_tie_N,
+                    'param': WR_phi_tie_N_param,
+                },
+                'turn_on_E': {
+                    'branches': WR_phi_turn_on_E_N_branches,
+                    'implicit': WR_phi_turn_on_E_N,
+                    'param': WR_phi_turn_on_E_N_param,
+                },
+            },
+            'S': {
+                'corner_NW': {
+                    'branches': WR_phi_corner_NW_S_branches,
+                    'implicit': WR_phi_corner_NW_S,
+                    'param': WR_phi_corner_NW_S_param,
+                    'position': WR_phi_corner_NW_S_position,
+                },
+                'corner_SW': {
+                    'branches': WR_phi_corner_SW_S_branches,
+                    'implicit': WR_phi_corner_SW_S,
+                    'param': WR_phi_corner_SW_S_param,
+                    'position': WR_phi_corner_SW_S_position,
+                },
+                'entry_0': {
+                    'branches': WR_phi_entry_0_S_branches,
+                    'implicit': WR_phi_entry_0_S,
+                    'param': WR_phi_entry_0_S_param,
+                    'position': WR_phi_entry_0_S_position,
+                },
+                'entry_d': {
+                    'branches': WR_phi_entry_d_S_branches,
+                    'implicit': WR_phi_entry_d_S,
+                    'param': WR_phi_entry_d_S_param,
+                },
+                'heading_0': {
+                    'branches': WR_phi_heading_0_S_branches,
+                    'implicit': WR_phi_heading_0_S,
+                    'param': WR_phi_heading_0_S_param,
+                },
+                'heading_pi': {
+                    'branches': WR_phi_heading_pi_S_branches,
+                    'implicit': WR_phi_heading_pi_S,
+                    'param': WR_phi_heading_pi_S_param,
+                },
+                'tangent_E': {
+                    'branches': WR_phi_tangent_E_S_branches,
+                    'implicit': WR_phi_tangent_E_S,
+                    'param': WR_phi_tangent_E_S_param,
+                },
+                'tangent_N': {
+                    'branches': WR_phi_tangent_N_S_branches,
+                    'implicit': WR_phi_tangent_N_S,
+                    'param': WR_phi_tangent_N_S_param,
+                },
+                'tangent_W': {
+                    'branches': WR_phi_tangent_W_S_branches,
+                    'implicit': WR_phi_tangent_W_S,
+                    'param': WR_phi_tangent_W_S_param,
+                },
+                'tie': {
+                    'branches': WR_phi_tie_S_branches,
+                    'implicit': WR_phi_tie_S,
+                    'param': WR_phi_tie_S_param,
+                },
+                'turn_on_W': {
+                    'branches': WR_phi_turn_on_W_S_branches,
+                    'implicit': WR_phi_turn_on_W_S,
+                    'param': WR_phi_turn_on_W_S_param,
+                },
+            },
+            'W': {
+                'corner_SW': {
+                    'branches': WR_phi_corner_SW_W_branches,
+                    'implicit': WR_phi_corner_SW_W,
+                    'param': WR_phi_corner_SW_W_param,
+                    'position': WR_phi_corner_SW_W_position,
+                },
+                'entry_0': {
+                    'branches': WR_phi_entry_0_W_branches,
+                    'implicit': WR_phi_entry_0_W,
+                    'param': WR_phi_entry_0_W_param,
+                    'position': WR_phi_entry_0_W_position,
+                },
+                'entry_d': {
+                    'branches': WR_phi_entry_d_W_branches,
+                    'implicit': WR_phi_entry_d_W,
+                    'param': WR_phi_entry_d_W_param,
+                    'position': WR_phi_entry_d_W_position,
+                },
+                'heading_0': {
+                    'branches': WR_phi_heading_0_W_branches,
+                    'implicit': WR_phi_heading_0_W,
+                    'param': WR_phi_heading_0_W_param,
+                },
+                'heading_pi': {
+                    'branches': WR_phi_heading_pi_W_branches,
+                    'implicit': WR_phi_heading_pi_W,
+                    'param': WR_phi_heading_pi_W_param,
+                },
+                'tangent_E': {
+                    'branches': WR_phi_tangent_E_W_branches,
+                    'implicit': WR_phi_tangent_E_W,
+                    'param': WR_phi_tangent_E_W_param,
+                },
+                'tangent_N': {
+                    'branches': WR_phi_tangent_N_W_branches,
+                    'implicit': WR_phi_tangent_N_W,
+                    'param': WR_phi_tangent_N_W_param,
+                },
+                'tangent_W': {
+                    'branches': WR_phi_tangent_W_W_branches,
+                    'implicit': WR_phi_tangent_W_W,
+                    'param': WR_phi_tangent_W_W_param,
+                },
+                'tie': {
+                    'branches': WR_phi_tie_W_branches,
+                    'implicit': WR_phi_tie_W,
+                    'param': WR_phi_tie_W_param,
+                },
+                'turn_on_S': {
+                    'branches': WR_phi_turn_on_S_W_branches,
+                    'implicit': WR_phi_turn_on_S_W,
+                    'param': WR_phi_turn_on_S_W_param,
+                },
+            },
+        },
+        'theta': {
+            'corner_NE': {
+                'branches': WR_theta_corner_NE_branches,
+                'implicit': WR_theta_corner_NE,
+                'points': WR_theta_corner_NE_points,
+            },
+            'corner_NW': {
+                'branches': WR_theta_corner_NW_branches,
+                'implicit': WR_theta_corner_NW,
+                'points': WR_theta_corner_NW_points,
+            },
+            'corner_SW': {
+                'branches': WR_theta_corner_SW_branches,
+                'implicit': WR_theta_corner_SW,
+                'points': WR_theta_corner_SW_points,
+            },
+            'entry_0': {
+                'implicit': WR_theta_entry_0,
+                'points': WR_theta_entry_0_points,
+            },
+            'entry_d': {
+                'implicit': WR_theta_entry_d,
+                'points': WR_theta_entry_d_points,
+            },
+            'heading_0': {
+                'implicit': WR_theta_heading_0,
+                'points': WR_theta_heading_0_points,
+            },
+            'heading_pi': {
+                'implicit': WR_theta_heading_pi,
+                'points': WR_theta_heading_pi_points,
+            },
+            'straight': {
+                'implicit': WR_theta_straight,
+                'points': WR_theta_straight_points,
+            },
+            'tangent_E': {
+                'branches': WR_theta_tangent_E_branches,
+                'implicit': WR_theta_tangent_E,
+                'points': WR_theta_tangent_E_points,
+            },
+            'tangent_N': {
+                'branches': WR_theta_tangent_N_branches,
+                'implicit': WR_theta_tangent_N,
+                'points': WR_theta_tangent_N_points,
+            },
+            'tangent_W': {
+                'branches': WR_theta_tangent_W_branches,
+                'implicit': WR_theta_tangent_W,
+                'points': WR_theta_tangent_W_points,
+            },
+            'tie': {
+                'implicit': WR_theta_tie,
+                'points': WR_theta_tie_points,
+            },
+            'turn_on_E': {
+                'branches': WR_theta_turn_on_E_branches,
+                'implicit': WR_theta_turn_on_E,
+                'points': WR_theta_turn_on_E_points,
+            },
+            'turn_on_N': {
+                'branches': WR_theta_turn_on_N_branches,
+                'implicit': WR_theta_turn_on_N,
+                'points': WR_theta_turn_on_N_points,
+            },
+            'turn_on_S': {
+                'branches': WR_theta_turn_on_S_branches,
+                'implicit': WR_theta_turn_on_S,
+                'points': WR_theta_turn_on_S_points,
+            },
+            'turn_on_W': {
+                'branches': WR_theta_turn_on_W_branches,
+                'implicit': WR_theta_turn_on_W,
+                'points': WR_theta_turn_on_W_points,
+            },
+        },
         'turn_end': WR_turn_end,
         'turned': {
             'E': WR_turned_E,
@@ -3783,6 +14059,9 @@ KERNELS = {
         },
     },
 }
+
+#: case -> {Theta family (canonical name) -> what it is in the case's own frame}
+FAMILY_LABELS = {'EL': {'corner_NE': 'corner_NW', 'corner_NW': 'corner_SW', 'corner_SW': 'corner_ES', 'entry_0': 'entry_s=0', 'entry_d': 'entry_s=d', 'heading_0': 'heading_lo', 'heading_pi': 'heading_hi', 'straight': 'straight', 'tangent_E': 'tangent_N', 'tangent_N': 'tangent_W', 'tangent_W': 'tangent_S', 'tie': 'tie', 'turn_on_E': 'turn_on_N', 'turn_on_N': 'turn_on_W', 'turn_on_S': 'turn_on_E', 'turn_on_W': 'turn_on_S'}, 'ER': {'corner_NE': 'corner_SW', 'corner_NW': 'corner_NW', 'corner_SW': 'corner_EN', 'entry_0': 'entry_s=d', 'entry_d': 'entry_s=0', 'heading_0': 'heading_hi', 'heading_pi': 'heading_lo', 'straight': 'straight', 'tangent_E': 'tangent_S', 'tangent_N': 'tangent_W', 'tangent_W': 'tangent_N', 'tie': 'tie', 'turn_on_E': 'turn_on_S', 'turn_on_N': 'turn_on_W', 'turn_on_S': 'turn_on_E', 'turn_on_W': 'turn_on_N'}, 'NL': {'corner_NE': 'corner_SW', 'corner_NW': 'corner_ES', 'corner_SW': 'corner_EN', 'entry_0': 'entry_s=d', 'entry_d': 'entry_s=0', 'heading_0': 'heading_lo', 'heading_pi': 'heading_hi', 'straight': 'straight', 'tangent_E': 'tangent_W', 'tangent_N': 'tangent_S', 'tangent_W': 'tangent_E', 'tie': 'tie', 'turn_on_E': 'turn_on_W', 'turn_on_N': 'turn_on_S', 'turn_on_S': 'turn_on_N', 'turn_on_W': 'turn_on_E'}, 'NR': {'corner_NE': 'corner_ES', 'corner_NW': 'corner_SW', 'corner_SW': 'corner_NW', 'entry_0': 'entry_s=0', 'entry_d': 'entry_s=d', 'heading_0': 'heading_hi', 'heading_pi': 'heading_lo', 'straight': 'straight', 'tangent_E': 'tangent_E', 'tangent_N': 'tangent_S', 'tangent_W': 'tangent_W', 'tie': 'tie', 'turn_on_E': 'turn_on_E', 'turn_on_N': 'turn_on_S', 'turn_on_S': 'turn_on_N', 'turn_on_W': 'turn_on_W'}, 'SL': {'corner_NE': 'corner_EN', 'corner_NW': 'corner_NW', 'corner_SW': 'corner_SW', 'entry_0': 'entry_s=0', 'entry_d': 'entry_s=d', 'heading_0': 'heading_lo', 'heading_pi': 'heading_hi', 'straight': 'straight', 'tangent_E': 'tangent_E', 'tangent_N': 'tangent_N', 'tangent_W': 'tangent_W', 'tie': 'tie', 'turn_on_E': 'turn_on_E', 'turn_on_N': 'turn_on_N', 'turn_on_S': 'turn_on_S', 'turn_on_W': 'turn_on_W'}, 'SR': {'corner_NE': 'corner_NW', 'corner_NW': 'corner_EN', 'corner_SW': 'corner_ES', 'entry_0': 'entry_s=d', 'entry_d': 'entry_s=0', 'heading_0': 'heading_hi', 'heading_pi': 'heading_lo', 'straight': 'straight', 'tangent_E': 'tangent_W', 'tangent_N': 'tangent_N', 'tangent_W': 'tangent_E', 'tie': 'tie', 'turn_on_E': 'turn_on_W', 'turn_on_N': 'turn_on_N', 'turn_on_S': 'turn_on_S', 'turn_on_W': 'turn_on_E'}, 'WL': {'corner_NE': 'corner_ES', 'corner_NW': 'corner_EN', 'corner_SW': 'corner_NW', 'entry_0': 'entry_s=d', 'entry_d': 'entry_s=0', 'heading_0': 'heading_lo', 'heading_pi': 'heading_hi', 'straight': 'straight', 'tangent_E': 'tangent_S', 'tangent_N': 'tangent_E', 'tangent_W': 'tangent_N', 'tie': 'tie', 'turn_on_E': 'turn_on_S', 'turn_on_N': 'turn_on_E', 'turn_on_S': 'turn_on_W', 'turn_on_W': 'turn_on_N'}, 'WR': {'corner_NE': 'corner_EN', 'corner_NW': 'corner_ES', 'corner_SW': 'corner_SW', 'entry_0': 'entry_s=0', 'entry_d': 'entry_s=d', 'heading_0': 'heading_hi', 'heading_pi': 'heading_lo', 'straight': 'straight', 'tangent_E': 'tangent_N', 'tangent_N': 'tangent_E', 'tangent_W': 'tangent_S', 'tie': 'tie', 'turn_on_E': 'turn_on_N', 'turn_on_N': 'turn_on_E', 'turn_on_S': 'turn_on_W', 'turn_on_W': 'turn_on_S'}}
 
 #: case -> {canonical event side -> actual side}
 EVENT_SIDES = {'EL': {'E': 'N', 'N': 'W', 'S': 'E', 'W': 'S'}, 'ER': {'E': 'S', 'N': 'W', 'S': 'E', 'W': 'N'}, 'NL': {'E': 'W', 'N': 'S', 'S': 'N', 'W': 'E'}, 'NR': {'E': 'E', 'N': 'S', 'S': 'N', 'W': 'W'}, 'SL': {'E': 'E', 'N': 'N', 'S': 'S', 'W': 'W'}, 'SR': {'E': 'W', 'N': 'N', 'S': 'S', 'W': 'E'}, 'WL': {'E': 'S', 'N': 'E', 'S': 'W', 'W': 'N'}, 'WR': {'E': 'N', 'N': 'E', 'S': 'W', 'W': 'S'}}

@@ -166,20 +166,20 @@ class IntervalOps(Ops):
     # -- inspection ------------------------------------------------------------
     def bounds(self, x) -> tuple:
         """``(lower, upper)`` as mpmath ``mpf`` numbers (exact endpoints)."""
-        return _endpoints(x)
+        return _endpoints(self.value(x))
 
     def mid(self, x) -> float:
-        a, b = _endpoints(x)
+        a, b = _endpoints(self.value(x))
         return float((a + b) / 2)
 
     def width(self, x):
         """Upper bound of the width ``upper - lower`` (an mpf)."""
-        a, b = _endpoints(x)
+        a, b = _endpoints(self.value(x))
         return b - a
 
     def contains(self, x, v) -> bool:
         """True if the enclosure ``x`` contains the real number ``v`` (mpf, int or Fraction), exactly."""
-        a, b = _endpoints(x)
+        a, b = _endpoints(self.value(x))
         if isinstance(v, Fraction):
             return a * v.denominator <= v.numerator <= b * v.denominator
         return a <= v <= b

@@ -397,9 +397,20 @@ def integrator_path(tab: Tables, s: int, x: float, y: float, th: float, h: float
 
 
 def _near_tie(sc: Scenario, res, tol: float) -> bool:
+    """Does the simulator enter a cell with an error within ``tol`` of 180 degrees
+    that the integrator cannot know exactly?
+
+    The integrator knows a heading exactly only after a completed turn (or
+    from an exact start).  The simulator also recognises exact headings
+    reached by partial turns (symmetric arcs, chords back through a side);
+    those count here like numeric ones.
+    """
+    prev = None
     for p in res.pieces:
-        if p.start_exact is not None:
-            continue  # exact headings are decided exactly by both sides
+        known = p.start_exact is not None and (prev is None or prev.kind in ("S", "LS", "RS"))
+        prev = p
+        if known:
+            continue  # exact headings the integrator also has are decided exactly by both
         q = sc.heading(*p.cell)
         e = math.remainder(float(q) / 180.0 * math.pi - float(p.start[2]), TWO_PI)
         if abs(e) >= math.pi - tol:

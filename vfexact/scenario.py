@@ -144,6 +144,33 @@ def _exact_number(value: Any, modulo: int | None = None) -> Fraction | None:
     return None
 
 
+def heading_degrees(value: Any) -> Fraction:
+    """An exact heading in degrees, reduced modulo 360.
+
+    Accepts an int, Fraction, Decimal, decimal text (``"33.3"`` is exactly
+    333/10) or a float, read as the shortest decimal that prints it (``0.1``
+    is exactly 1/10).  The same reading as a heading in a scenario file: huge
+    exponents are reduced without forming the number.  Raises ``ValueError``
+    for anything else, NaN and infinities included.
+    """
+    if isinstance(value, str):
+        try:
+            value = decimal.Decimal(value.strip())
+        except decimal.InvalidOperation:
+            raise ValueError(f"not a decimal number: {value!r}") from None
+    elif isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"not a finite number: {value!r}")
+        value = decimal.Decimal(repr(value))  # the decimal the float was written as: 22.5, 0.1
+    try:
+        q = _exact_number(value, modulo=360)
+    except _TooPrecise as exc:
+        raise ValueError(f"more than {MAX_DECIMAL_PLACES} digits after the decimal point ({exc.places})") from None
+    if q is None:
+        raise ValueError(f"not a finite number: {value!r}")
+    return q
+
+
 def _parse_int(text: str) -> int | decimal.Decimal:
     """JSON integers; one too long for ``int()`` (over 4300 digits) stays an exact Decimal."""
     try:

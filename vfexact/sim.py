@@ -53,7 +53,7 @@ from typing import Any, Iterator, Sequence
 
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side
-from .scenario import CellKind, Outside, Scenario, Tie
+from .scenario import CellKind, Outside, Scenario, Tie, heading_degrees
 
 __all__ = [
     "Outcome",
@@ -1036,9 +1036,9 @@ def simulate(
         xn, yn = ops.num(x), ops.num(y)
         if theta_deg is not None:
             try:
-                q = Fraction(str(theta_deg)) if not isinstance(theta_deg, Fraction) else theta_deg
-            except (ValueError, ZeroDivisionError):
-                raise InputError(f"theta_deg must be a finite decimal number, got {theta_deg!r}") from None
+                q = heading_degrees(theta_deg)
+            except ValueError as exc:
+                raise InputError(f"theta_deg must be an exact finite decimal number: {exc}") from None
             h = _exact_heading(ops, q)
         else:
             tn = ops.num(theta)

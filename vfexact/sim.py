@@ -25,8 +25,13 @@ against.  It follows one trajectory through the grid exactly as
 
 Two arithmetic precisions: IEEE float64 (``digits=None``), and mpmath at a
 chosen number of significant decimal digits (``digits=50``) for re-checking
-borderline cases.  The float path is a reference, not a certificate: it is
-not used to decide a verdict in the exact verifier.
+borderline cases.  Where float64 cannot tell an exact coincidence from a near
+miss (an error within 1e-9 of 0 or 180 degrees, a turn ending within 1e-9 of
+a border, near-tangency, an exit within 1e-9·d of a corner), the whole run is
+repeated at 60 digits, where agreement within 10^-40 counts as the exact
+coincidence (``docs/model-decisions.md``, item 11).  The simulator is a
+reference, not a certificate: it is not used to decide a verdict in the exact
+verifier.
 
 Measure-zero conventions of this simulator (MODEL.md, "Measure-zero cases"),
 each recorded in :attr:`SimResult.events` when it happens:

@@ -30,7 +30,7 @@ from typing import Any, Sequence, TextIO
 from . import __version__
 from .errors import VfexactError
 from .progress import progress_bar
-from .scenario import CellKind, Scenario, fraction_to_decimal_text, load_scenario
+from .scenario import CellKind, Scenario, exact_text, fraction_to_decimal_text, load_scenario
 
 __all__ = ["main", "build_parser", "render_map"]
 
@@ -207,51 +207,12 @@ def _num_text(v: Any) -> str:
     return "0" if text in ("-0", "") else text
 
 
-def _point(p: tuple[Any, Any, Any], exact: Fraction | None) -> dict[str, Any]:
-    return {
-        "x": float(p[0]),
-        "y": float(p[1]),
-        "theta_deg": float(exact) if exact is not None else _rad_to_deg(p[2]),
-        "theta_deg_exact": _exact_text(exact),
-    }
-
-
-def _exact_text(q: Fraction | None) -> str | None:
-    if q is None:
-        return None
-    try:
-        return fraction_to_decimal_text(q)
-    except ValueError:
-        return f"{q.numerator}/{q.denominator}"
-
-
 def _sim_report(path: str, args: argparse.Namespace, res: Any) -> dict[str, Any]:
-    pieces = []
-    for p in res.pieces:
-        pieces.append(
-            {
-                "type": p.kind,
-                "cell": list(p.cell),
-                "start": _point(p.start, p.start_exact),
-                "end": _point(p.end, p.end_exact),
-                "turn_deg": float(p.turn) * 180.0 / math.pi if p.sigma else 0.0,
-                "center": None if p.center is None else [float(p.center[0]), float(p.center[1])],
-                "switch": None if p.switch is None else [float(p.switch[0]), float(p.switch[1])],
-                "events": list(p.events),
-            }
-        )
     return {
         "schema": "vfexact.simulate/1",
         "scenario": path,
         "start": {"x": args.x, "y": args.y, "theta_deg": args.theta_deg},
-        "outcome": res.outcome.value,
-        "unsafe": bool(res.unsafe),
-        "reason": res.reason,
-        "outcomes": sorted(o.value for o in res.outcomes),
-        "steps": res.steps,
-        "events": list(res.events),
-        "precision": res.precision,
-        "pieces": pieces,
+        **res.to_dict(),
     }
 
 
@@ -367,7 +328,7 @@ def _mc_text(path: str, scenario: Scenario, res: Any) -> str:
     name = f" ({scenario.name})" if scenario.name else ""
     lines = [
         f"scenario:  {path}{name}: {scenario.nx} x {scenario.ny} cells, "
-        f"d = {_exact_text(scenario.d)} m, r = {_exact_text(scenario.r)} m, "
+        f"d = {exact_text(scenario.d)} m, r = {exact_text(scenario.r)} m, "
         f"tie = {scenario.tie.value}, outside = {scenario.outside.value}",
         f"samples:   {res.samples_per_cell} per free cell, {res.trajectories} in all, "
         f"seed {res.seed}, at most {res.max_steps} cell passages each",

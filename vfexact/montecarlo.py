@@ -17,7 +17,6 @@ gives the same samples in every cell, however the work is chunked.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -26,7 +25,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import InputError
-from .scenario import CellKind, Scenario
+from .scenario import Scenario
 from .vecsim import BUDGET, OBSTACLE, _tables, run
 
 __all__ = ["MonteCarloResult", "montecarlo", "cell_samples"]

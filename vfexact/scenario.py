@@ -206,6 +206,16 @@ def fraction_to_decimal_text(q: Fraction) -> str:
     return text[:-1] if text.endswith(".") else text
 
 
+def exact_text(q: Fraction | None) -> str | None:
+    """Exact text of a number: its decimal where finite, else ``p/q``; ``None`` stays ``None``."""
+    if q is None:
+        return None
+    try:
+        return fraction_to_decimal_text(q)
+    except ValueError:
+        return f"{q.numerator}/{q.denominator}"
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario: map, policy, and model parameters.

@@ -52,13 +52,13 @@ from __future__ import annotations
 import enum
 import math
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Iterator, Sequence
+from typing import Any, Iterator
 
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side
-from .scenario import CellKind, Outside, Scenario, Tie, heading_degrees
+from .scenario import CellKind, Outside, Scenario, Tie, exact_text, heading_degrees
 
 __all__ = [
     "Outcome",
@@ -309,7 +309,6 @@ def _straight(ops, d, x, y, h: _Heading):
         touches.append(Side.S if y == zero else Side.N)
     if touches and best > 0:
         events.append("along_line")
-    exit_sides = tuple(sd for sd in all_sides if sd not in touches) or all_sides
     if len(all_sides) > 1:
         events.append("vertex")
     return best, ex, ey, all_sides, tuple(touches), tuple(events), (c, s)
@@ -414,15 +413,10 @@ def _chord_angle(ops, side: Side, sh, ch, sigma: int):
     # angle of the velocity relative to the side's "low" inward direction
     # W: low = -90, S: low = 0, E: low = 90, N: low = 180 (geometry.HEADING_RANGE_DEG)
     # u = angle of velocity measured from the low end, in (0, pi): computed from (sh, ch)
-    if side is Side.W:  # low direction (0,-1)
-        cu, su = -sh, ch  # cos(theta - (-90)) = -sin theta ; sin(theta+90) = cos theta
-    elif side is Side.S:  # low direction (1, 0)
-        cu, su = ch, sh
-    elif side is Side.E:  # low direction (0, 1)
-        cu, su = sh, -ch
-    else:  # N, low direction (-1, 0)
-        cu, su = -ch, -sh
-    # u in (0, pi) since the velocity points inward (su > 0)
+    # cu = cos(theta - low): W: cos(theta + 90) = -sin theta; S: cos theta;
+    # E: cos(theta - 90) = sin theta; N: cos(theta - 180) = -cos theta
+    cu = {Side.W: -sh, Side.S: ch, Side.E: sh, Side.N: -ch}[side]
+    # u is in (0, pi) since the velocity points into the cell, so acos recovers it
     u = ops.acos(max(min(cu, ops.zero + 1), ops.zero - 1))
     return 2 * (ops.pi - u) if sigma > 0 else 2 * u
 
@@ -707,6 +701,28 @@ class Piece:
     radius: Any
     events: tuple[str, ...] = ()
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form: floats, headings in degrees (exact ones also as decimal text)."""
+
+        def point(p, exact):
+            return {
+                "x": float(p[0]),
+                "y": float(p[1]),
+                "theta_deg": float(exact) if exact is not None else (float(p[2]) * 180.0 / math.pi) % 360.0,
+                "theta_deg_exact": exact_text(exact),
+            }
+
+        return {
+            "type": self.kind,
+            "cell": list(self.cell),
+            "start": point(self.start, self.start_exact),
+            "end": point(self.end, self.end_exact),
+            "turn_deg": float(self.turn) * 180.0 / math.pi if self.sigma else 0.0,
+            "center": None if self.center is None else [float(self.center[0]), float(self.center[1])],
+            "switch": None if self.switch is None else [float(self.switch[0]), float(self.switch[1])],
+            "events": list(self.events),
+        }
+
     def sample(self, n: int = 16) -> list[tuple[float, float]]:
         """Points along the piece as floats (for plots): the arc, then the segment."""
         pts: list[tuple[float, float]] = []
@@ -748,6 +764,19 @@ class SimResult:
     @property
     def unsafe(self) -> bool:
         return self.outcome is Outcome.OBSTACLE
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form of the result (the ``vfexact.simulate/1`` report without its inputs)."""
+        return {
+            "outcome": self.outcome.value,
+            "unsafe": bool(self.unsafe),
+            "reason": self.reason,
+            "outcomes": sorted(o.value for o in self.outcomes),
+            "steps": self.steps,
+            "events": list(self.events),
+            "precision": self.precision,
+            "pieces": [p.to_dict() for p in self.pieces],
+        }
 
 
 def _worse(a: Outcome | None, b: Outcome) -> Outcome:
@@ -831,7 +860,7 @@ class _Runner:
         )
 
     def exits(self, i, j, st: _Step):
-        d, ops = self.d, self.ops
+        d = self.d
         for side in st.touches:
             ni, nj = i + side.outward[0], j + side.outward[1]
             why = self.bad(ni, nj)

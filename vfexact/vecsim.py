@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from fractions import Fraction
-from typing import Callable
 
 import numpy as np
 
@@ -80,7 +78,6 @@ def _tables(sc: Scenario) -> _Tables:
             kind[i + 1, j + 1] = _K_OBST
         else:
             kind[i + 1, j + 1] = _K_GOAL
-    K = len(cmds)
     cmd_rad = np.array([deg_to_rad(q) for q in cmds])
     fops = _FloatOps()
     trig = [exact_sincos(fops, q) for q in cmds]

@@ -118,6 +118,11 @@ class MonteCarloResult:
         }
 
 
+def _require_int(name: str, value, low: int, what: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise InputError(f"{name} must be {what}, got {value!r}")
+
+
 def montecarlo(
     scenario: Scenario,
     samples_per_cell: int,
@@ -144,12 +149,9 @@ def montecarlo(
     progress:
         Called as ``progress(done, total)`` (samples) after each chunk.
     """
-    if isinstance(samples_per_cell, bool) or not isinstance(samples_per_cell, int) or samples_per_cell < 1:
-        raise InputError(f"samples_per_cell must be a positive integer, got {samples_per_cell!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"seed must be a non-negative integer, got {seed!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
-        raise InputError(f"max_steps must be a positive integer, got {max_steps!r}")
+    _require_int("samples_per_cell", samples_per_cell, 1, "a positive integer")
+    _require_int("seed", seed, 0, "a non-negative integer")
+    _require_int("max_steps", max_steps, 1, "a positive integer")
     t0 = time.perf_counter()
     tb = _tables(scenario)
     cells = scenario.free_cells()

@@ -32,6 +32,7 @@ __all__ = ["run", "CODES"]
 
 ACTIVE, OBSTACLE, GOAL, EXIT, LOOP, BUDGET, FALLBACK = range(7)
 CODES = {OBSTACLE: Outcome.OBSTACLE, GOAL: Outcome.GOAL, EXIT: Outcome.EXIT, LOOP: Outcome.LOOP, BUDGET: Outcome.BUDGET}
+_CODE_OF = {v: k for k, v in CODES.items()}
 
 _K_FREE, _K_OBST, _K_GOAL, _K_OUT = 0, 1, 2, 3
 TWO_PI = 2.0 * math.pi
@@ -436,7 +437,7 @@ def run(
     todo = np.nonzero(fallback & (result != OBSTACLE))[0]
     for s in todo:
         res = simulate(scenario, float(x[s]), float(y[s]), float(theta[s]), max_steps=max_steps)
-        result[s] = {v: k for k, v in CODES.items()}[res.outcome]
+        result[s] = _CODE_OF[res.outcome]
     return result
 
 

@@ -13,8 +13,10 @@ from __future__ import annotations
 from .floats import FLOAT, FloatOps
 from .intervals import INTERVAL, IntervalOps, interval_precision
 from .tri import Tri, tri
+from .vecint import VECINT, VecIntervalOps
 
 __all__ = ["Tri", "tri", "FLOAT", "FloatOps", "INTERVAL", "IntervalOps", "interval_precision", "ball_ops"]
+__all__ += ["VECINT", "VecIntervalOps"]
 
 
 def ball_ops(prec: int = 113):

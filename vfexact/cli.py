@@ -25,10 +25,11 @@ import math
 import os
 import sys
 from fractions import Fraction
+from pathlib import Path
 from typing import Any, Sequence, TextIO
 
 from . import __version__
-from .errors import VfexactError
+from .errors import InputError, VfexactError
 from .progress import progress_bar
 from .scenario import CellKind, Scenario, exact_text, fraction_to_decimal_text, load_scenario
 
@@ -169,7 +170,43 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--json", action="store_true", help="print the JSON report instead of a summary")
     mc.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     mc.set_defaults(run=_cmd_montecarlo)
+
+    ver = sub.add_parser(
+        "verify",
+        help="prove which cells are safe and which unsafe (the exact verifier)",
+        description=(
+            "Exact verification: compute certified enclosures of the backward reachable tube on "
+            "every directed border, prove cells safe or unsafe (with a witness trajectory, "
+            "re-checked by the 50-digit simulator), and write DIR/report.json."
+        ),
+    )
+    ver.add_argument("scenario", metavar="SCENARIO", help="scenario file (JSON, format version 1)")
+    ver.add_argument("--out", required=True, metavar="DIR", help="directory for report.json (created if missing)")
+    ver.add_argument(
+        "--tol",
+        type=_tolerance,
+        default=None,
+        metavar="T",
+        help="box size as a fraction of the cell size (and of 180 degrees in heading); default 1/32",
+    )
+    ver.add_argument("--samples", type=_non_negative_int, default=None, metavar="N",
+                     help="uniform samples per cell for the unsafe-fraction estimate (default 256)")
+    ver.add_argument("--seed", type=_non_negative_int, default=0, metavar="S", help="seed of those samples (default 0)")
+    ver.add_argument("--fail-on-unsafe", action="store_true",
+                     help="exit with status 1 when a free cell is unsafe or undecided (for pipelines)")
+    ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
+    ver.set_defaults(run=_cmd_verify)
     return parser
+
+
+def _tolerance(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}") from None
+    if not (0 < v <= 1):
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], got {text!r}")
+    return v
 
 
 # ---------------------------------------------------------------------------
@@ -348,6 +385,61 @@ def _cmd_montecarlo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         out.write(json.dumps(res.to_dict(), indent=2, allow_nan=False) + "\n")
     else:
         out.write(_mc_text(args.scenario, scenario, res))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------------------
+# verify
+# ---------------------------------------------------------------------------
+
+
+def _verify_text(path: str, scenario: Scenario, res: Any, report: str) -> str:
+    free = len(scenario.free_cells())
+    unsafe, safe, und = res.unsafe_cells(), res.safe_cells(), res.undecided_cells()
+    name = f" ({scenario.name})" if scenario.name else ""
+    st = res.settings
+    band = res.band()
+    lines = [
+        f"scenario:  {path}{name}: {scenario.nx} x {scenario.ny} cells, "
+        f"d = {exact_text(scenario.d)} m, r = {exact_text(scenario.r)} m, "
+        f"tie = {scenario.tie.value}, outside = {scenario.outside.value}",
+        f"boxes:     {st.s_boxes} x {st.heading_boxes} per border ({band['box_width_m']:.4g} m x "
+        f"{math.degrees(band['box_height_rad']):.4g} deg), {st.line_boxes} segments per exact-heading line",
+        f"unsafe:    {len(unsafe)} of {free} free cells (each with a witness confirmed by simulation)",
+        f"safe:      {len(safe)} of {free} free cells (proved)",
+    ]
+    if und:
+        lines.append(f"undecided: {len(und)} free cells (neither proved; not safe) -- a smaller --tol may decide them")
+    lines.append(f"time:      {res.seconds['total']:.1f} s")
+    lines.append("")
+    lines.append("map (north at the top, row j on the left):")
+    lines.extend(render_map(scenario, res.cell_status))
+    lines.append("legend: X unsafe (proved), . safe (proved), ? undecided, # obstacle, G goal")
+    lines.append("")
+    lines.append(f"report:    {report}")
+    return "\n".join(lines) + "\n"
+
+
+def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .verify import VerifySettings, verify
+
+    scenario = load_scenario(args.scenario)
+    kw: dict[str, Any] = {"seed": args.seed}
+    if args.samples is not None:
+        kw["samples_per_cell"] = args.samples
+    settings = VerifySettings.from_tolerance(args.tol, **kw) if args.tol is not None else VerifySettings(**kw)
+    outdir = Path(args.out)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
+    with progress_bar("verify", enabled=not args.quiet, stream=err) as update:
+        res = verify(scenario, settings, progress=lambda stage, done, total: update(done, total))
+    report = outdir / "report.json"
+    res.to_json(report, scenario_path=args.scenario)
+    out.write(_verify_text(args.scenario, scenario, res, str(report)))
+    if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
+        return 1
     return EXIT_OK
 
 

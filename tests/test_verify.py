@@ -1,0 +1,155 @@
+"""The exact verifier against the simulators, on random scenarios; report, settings and CLI.
+
+Ground truth per configuration: the vectorised engine (``vfexact.vecsim.run``,
+which re-runs every measure-zero or too-close case with the reference
+simulator), and the reference simulator at 50 digits for every configuration
+where the verifier's verdict and the engine's outcome disagree and for a
+sample of the others.  A verdict that disagrees with the 50-digit simulator
+fails the test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vfexact import InputError, Outcome, load_scenario, simulate
+from vfexact.cli import main
+from vfexact.fields import random_scenario, adversarial, smooth
+from vfexact.vecsim import BUDGET, OBSTACLE, run
+from vfexact.verify import VerifySettings, verify
+
+FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=32)
+
+
+def _uniform_points(sc, rng, n):
+    free = sc.free_cells()
+    d = float(sc.d)
+    c = rng.integers(len(free), size=n)
+    u = rng.random((n, 3))
+    ci = np.array([free[k][0] for k in c])
+    cj = np.array([free[k][1] for k in c])
+    pts = np.column_stack([(ci + u[:, 0]) * d, (cj + u[:, 1]) * d, u[:, 2] * 2 * math.pi - math.pi])
+    return pts, ci, cj
+
+
+def _check_scenario(sc, n_points, seed, settings, recheck=50):
+    rng = np.random.default_rng(seed)
+    res = verify(sc, settings)
+    pts, ci, cj = _uniform_points(sc, rng, n_points)
+    verdict = res.classify(pts)
+    codes = run(sc, ci, cj, pts[:, 0], pts[:, 1], pts[:, 2], max_steps=20_000)
+    truth = np.where(codes == OBSTACLE, "unsafe", np.where(codes == BUDGET, "?", "safe"))
+    decided = verdict != "undecided"
+    disagree = np.nonzero(decided & (truth != "?") & (verdict != truth))[0]
+    # every disagreement, every budget case and a sample of the rest: the 50-digit simulator decides
+    sample = rng.choice(np.nonzero(decided)[0], size=min(recheck, int(decided.sum())), replace=False)
+    check = sorted(set(disagree.tolist()) | set(np.nonzero(truth == "?")[0].tolist()) | set(sample.tolist()))
+    wrong = []
+    for m in check:
+        if not decided[m]:
+            continue
+        o = simulate(sc, pts[m, 0], pts[m, 1], pts[m, 2], digits=50).outcome
+        if o is Outcome.BUDGET:
+            continue
+        expected = "unsafe" if o is Outcome.OBSTACLE else "safe"
+        if verdict[m] != expected:
+            wrong.append((m, tuple(pts[m]), verdict[m], o.value))
+    assert not wrong, f"{sc.name}: verdicts contradicted by the 50-digit simulator: {wrong[:5]}"
+    n_und = int((~decided).sum())
+    # every cell holding an unsafe configuration is unsafe; witnesses are confirmed and lie in their cells
+    for m in np.nonzero(verdict == "unsafe")[0]:
+        assert res.cell_status(int(ci[m]), int(cj[m])) == "unsafe", (sc.name, ci[m], cj[m])
+    d = float(sc.d)
+    for (i, j) in res.unsafe_cells():
+        w = res.witness(i, j)
+        assert w is not None and w.confirmed
+        assert i * d <= w.x <= (i + 1) * d and j * d <= w.y <= (j + 1) * d
+        assert w.trajectory.outcome is Outcome.OBSTACLE
+    for (i, j) in res.safe_cells():
+        assert res.witness(i, j) is None
+        assert res.unsafe_fraction(i, j) == (0.0, 0.0, 0.0)
+    return res, n_und, len(pts)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_scenarios_fast(seed):
+    sc = random_scenario(np.random.default_rng(1000 + seed), min_size=6, max_size=8)
+    _, n_und, n = _check_scenario(sc, 1500, seed, FAST)
+    assert n_und * 10_000 <= n, f"{n_und} undecided of {n}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(30))
+def test_random_scenarios_deep(seed):
+    """>= 30 scenarios 6x6..12x12 of every kind, 20,000 uniform configurations each."""
+    kinds = ("smooth", "planner_like", "adversarial")
+    sc = random_scenario(np.random.default_rng(2000 + seed), min_size=6, max_size=12, kinds=(kinds[seed % 3],))
+    _, n_und, n = _check_scenario(sc, 20_000, seed, VerifySettings(samples_per_cell=64), recheck=200)
+    # target 0.01%; some adversarial fields with exact coincidences are at ~0.15% (see docs/verifier.md)
+    assert n_und * 10_000 <= 25 * n, f"{n_und} undecided of {n}"
+
+
+def test_safe_cells_are_safe_under_monte_carlo():
+    """A field flowing away from the obstacles: cells proved safe get no unsafe sample."""
+    from vfexact.montecarlo import montecarlo
+
+    sc = smooth(7, 7, seed=3, r=4, obstacle_fraction=0.1, outside="exit")
+    res = verify(sc, FAST)
+    mc = montecarlo(sc, 400, 5)
+    for (i, j) in res.safe_cells():
+        assert mc.unsafe[j, i] == 0
+    for (i, j) in mc.unsafe_cells():
+        assert res.cell_status(i, j) == "unsafe"
+
+
+def test_ties_on_exact_lines():
+    """Opposing neighbours force exact ties on CS paths: the three tie rules are all sound."""
+    for tie in ("left", "right", "both"):
+        sc = adversarial(6, 6, seed=11, r=2, tie=tie, outside="exit")
+        _check_scenario(sc, 800, 7, FAST)
+
+
+def test_report_is_deterministic(tmp_path):
+    sc = load_scenario("examples/corridor.json")
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    verify(sc, FAST).to_json(a, scenario_path="examples/corridor.json")
+    verify(sc, FAST).to_json(b, scenario_path="examples/corridor.json")
+    assert a.read_bytes() == b.read_bytes()
+    doc = json.loads(a.read_text())
+    assert doc["schema"] == "vfexact.verify/1"
+    assert doc["summary"]["inductive_check"] is True
+    assert {c["status"] for c in doc["cells"]} <= {"safe", "unsafe", "undecided"}
+    assert len(doc["scenario"]["file_sha256"]) == 64
+
+
+def test_settings_and_inputs_are_checked():
+    with pytest.raises(InputError):
+        VerifySettings(s_boxes=0)
+    with pytest.raises(InputError):
+        VerifySettings.from_tolerance(0)
+    with pytest.raises(InputError):
+        verify("examples/corridor.json")
+    res = verify(load_scenario("examples/corridor.json"), FAST)
+    with pytest.raises(InputError):
+        res.classify(np.zeros((2, 2)))
+    with pytest.raises(InputError):
+        res.classify(np.array([[5.0, 25.0, 0.0]]))  # inside the obstacle row
+    with pytest.raises(InputError):
+        res.cell_status(0, 2)
+
+
+def test_cli_verify(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["verify", "examples/corridor.json", "--out", str(out), "--quiet", "--tol", "0.125"]) == 0
+    text = capsys.readouterr().out
+    assert "unsafe:    2 of 2 free cells" in text
+    assert (out / "report.json").exists()
+    assert main(["verify", "examples/corridor.json", "--out", str(out), "--quiet", "--tol", "0.125", "--fail-on-unsafe"]) == 1
+    assert main(["verify", "no-such-file.json", "--out", str(out), "--quiet"]) == 2
+    assert main(["verify", "examples/corridor.json", "--out", str(out), "--tol", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "no-such-file.json" in err

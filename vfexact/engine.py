@@ -1,0 +1,597 @@
+"""Certified one-cell steps for many configurations at once.
+
+The exact verifier asks, for whole batches of boxes of border
+configurations (and for single configurations given as point intervals),
+*which* cell-map pieces they can be in and *where* those pieces send them.
+This module answers with the generated closed-form kernels evaluated on the
+vectorised, outward-rounded interval backend
+(:mod:`vfexact.arith.vecint`), batched across cells: the command of each
+row's cell is an argument of the kernels, so one kernel call serves every
+row that enters its cell through the same side with the same turn.
+
+For every input row the result lists its **candidates**: one per
+(turn, path type, exit side) that the enclosures do not exclude, with the
+exit position ``s'`` (an enclosure, in the next cell's border coordinate),
+the exit heading (an enclosure in radians for turn-only exits, the exact
+command otherwise) and whether the candidate is *certain* (its selecting
+conditions are all certainly true on the whole row box).  The candidates of
+a row cover every configuration of the row: a configuration's true
+continuation is one of them and its exit lies in that candidate's
+enclosures.  That is the only property the verifier relies on.
+
+Exact headings (``Fraction`` degrees) select their turn exactly, as
+:meth:`vfexact.cellmaps.CellMap.forward` does: an error of exactly 0 flies
+straight, exactly 180 degrees is a tie and follows the scenario's tie rule.
+A box of numeric headings that may contain the command or the tie heading
+also gets the straight candidate and both turns, so that the exact
+configurations inside it are covered too.
+
+Interior starts (a configuration strictly inside a cell) are handled by
+:func:`interior_candidates`: the turn circle's first crossing with each of
+the four side lines, in closed form on the same backend.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from ._generated import kernels as _k
+from .arith.vecint import VECINT, TriArray
+from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg
+from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
+from .scenario import Scenario, Tie
+
+__all__ = ["SIDES", "SIDE_INDEX", "CellTable", "Candidates", "border_candidates", "interior_candidates"]
+
+SIDES = (Side.W, Side.S, Side.E, Side.N)
+SIDE_INDEX = {s: k for k, s in enumerate(SIDES)}
+_CANONICAL_EVENTS = ("E", "N", "S", "W")
+#: turn codes of a candidate
+TURN_L, TURN_R, TURN_S = 0, 1, 2
+#: kinds of a candidate
+KIND_C, KIND_CS, KIND_S = 0, 1, 2
+
+
+_RAD_CACHE: dict[Fraction, tuple[float, float]] = {}
+
+
+def _deg_enclosure(ops, values):
+    """Enclosure (radians) of an array of exact headings in degrees."""
+    lo = np.empty(len(values))
+    hi = np.empty(len(values))
+    for n, q in enumerate(values):
+        hit = _RAD_CACHE.get(q)
+        if hit is None:
+            a, b = ops.bounds(ops.radians(Fraction(q)))
+            hit = _RAD_CACHE[q] = (float(np.min(a)), float(np.max(b)))
+        lo[n], hi[n] = hit
+    return ops.interval(lo, hi)
+
+
+class CellTable:
+    """Per-scenario arrays of the free cells' commands, as the kernels need them.
+
+    Free cells are numbered ``k = 0 .. n-1`` in ``scenario.free_cells()``
+    order; ``index[(i, j)]`` gives ``k``.
+    """
+
+    def __init__(self, scenario: Scenario, ops=VECINT):
+        self.scenario = scenario
+        self.ops = ops
+        self.cells = list(scenario.free_cells())
+        self.index = {c: k for k, c in enumerate(self.cells)}
+        self.theta_c = [Fraction(scenario.heading(i, j)) % 360 for (i, j) in self.cells]
+        self.tie = Tie(scenario.tie)
+        self._turn_cache: dict = {}
+        n = len(self.cells)
+        self.d_exact = Fraction(scenario.d)
+        self.r_exact = Fraction(scenario.r)
+        self.d = ops.value(self.d_exact)
+        self.r = ops.value(self.r_exact)
+        self.d_float = float(self.d_exact)
+        # canonical command (degrees) and the representative passed to each case's kernels
+        self.tcc_l: dict[Side, object] = {}
+        self.tc_rep: dict[tuple[Side, str], object] = {}
+        self.tcc_exact: dict[tuple[Side, str], list[Fraction]] = {}
+        for side in SIDES:
+            for turn in ("L", "R"):
+                tcc = [_to_canonical_deg(side, turn, q) % 360 for q in self.theta_c]
+                self.tcc_exact[side, turn] = tcc
+                self.tc_rep[side, turn] = _deg_enclosure(ops, [_from_canonical_deg(side, turn, t) for t in tcc])
+            self.tcc_l[side] = _deg_enclosure(ops, self.tcc_exact[side, "L"])
+        self.tc_ray = _deg_enclosure(ops, self.theta_c)
+        # exact signs of sin / cos of the command: which sides a straight flight can leave through
+        ok = np.zeros((n, 4), dtype=bool)
+        for k, q in enumerate(self.theta_c):
+            sin_sign = 0 if q in (0, 180) else (1 if q < 180 else -1)
+            cos_sign = 0 if q in (90, 270) else (1 if (q < 90 or q > 270) else -1)
+            ok[k, SIDE_INDEX[Side.N]] = sin_sign > 0
+            ok[k, SIDE_INDEX[Side.S]] = sin_sign < 0
+            ok[k, SIDE_INDEX[Side.E]] = cos_sign > 0
+            ok[k, SIDE_INDEX[Side.W]] = cos_sign < 0
+        self.ray_ok = ok
+        # the command and the tie heading on each entry side (degrees, exact) and their enclosures
+        self.cmd_on_side: dict[Side, list[Fraction]] = {}
+        self.tie_on_side: dict[Side, list[Fraction]] = {}
+        self.cmd_rad: dict[Side, object] = {}
+        self.tie_rad: dict[Side, object] = {}
+        for side in SIDES:
+            c = [normalise_on_side(side, q) for q in self.theta_c]
+            t = [normalise_on_side(side, q + 180) for q in self.theta_c]
+            self.cmd_on_side[side], self.tie_on_side[side] = c, t
+            self.cmd_rad[side] = _deg_enclosure(ops, c)
+            self.tie_rad[side] = _deg_enclosure(ops, t)
+
+    def turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
+        """Turn codes for an exact heading (degrees) in cell ``k``: straight, one turn, or both at a tie."""
+        key = (k, heading)
+        hit = self._turn_cache.get(key)
+        if hit is None:
+            hit = self._turn_cache[key] = self._turns_exact(k, heading)
+        return hit
+
+    def _turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
+        e = (self.theta_c[k] - Fraction(heading)) % 360
+        if e == 0:
+            return (TURN_S,)
+        if e == 180:
+            return {Tie.LEFT: (TURN_L,), Tie.RIGHT: (TURN_R,), Tie.BOTH: (TURN_L, TURN_R)}[self.tie]
+        return (TURN_L,) if e < 180 else (TURN_R,)
+
+
+@dataclass
+class Candidates:
+    """Struct of arrays, one entry per candidate continuation (see module docstring).
+
+    ``row`` indexes the input rows; ``turn`` is ``TURN_L``/``TURN_R``/``TURN_S``;
+    ``kind`` ``KIND_C``/``KIND_CS``/``KIND_S``; ``exit`` the index in
+    :data:`SIDES` of the side the path leaves through; ``certain`` whether the
+    row box certainly follows this candidate; ``s_lo``/``s_hi`` the exit
+    position enclosure; ``h_lo``/``h_hi`` the exit heading enclosure in radians
+    (next cell's convention) for turn-only exits, NaN where the exit heading is
+    the exact command of the row's cell.
+    """
+
+    row: np.ndarray
+    turn: np.ndarray
+    kind: np.ndarray
+    exit: np.ndarray
+    certain: np.ndarray
+    s_lo: np.ndarray
+    s_hi: np.ndarray
+    h_lo: np.ndarray
+    h_hi: np.ndarray
+
+    @staticmethod
+    def empty() -> "Candidates":
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=np.int64)
+        return Candidates(zi, zi.astype(np.int8), zi.astype(np.int8), zi.astype(np.int8), z.astype(bool), z, z, z, z)
+
+    @staticmethod
+    def concat(parts: list["Candidates"]) -> "Candidates":
+        parts = [p for p in parts if len(p.row)]
+        if not parts:
+            return Candidates.empty()
+        return Candidates(*(np.concatenate([getattr(p, f) for p in parts]) for f in _CAND_FIELDS))
+
+    def __len__(self) -> int:
+        return len(self.row)
+
+
+_CAND_FIELDS = ("row", "turn", "kind", "exit", "certain", "s_lo", "s_hi", "h_lo", "h_hi")
+
+
+def _make(rows, turn, kind, exit_idx, certain, s, h=None) -> Candidates:
+    ops = VECINT
+    n = len(rows)
+    s_lo, s_hi = ops.bounds(s)
+    s_lo = np.broadcast_to(np.asarray(s_lo, dtype=float), (n,)).copy()
+    s_hi = np.broadcast_to(np.asarray(s_hi, dtype=float), (n,)).copy()
+    if h is None:
+        h_lo = np.full(n, np.nan)
+        h_hi = np.full(n, np.nan)
+    else:
+        a, b = ops.bounds(h)
+        h_lo = np.broadcast_to(np.asarray(a, dtype=float), (n,)).copy()
+        h_hi = np.broadcast_to(np.asarray(b, dtype=float), (n,)).copy()
+    bad = ~(np.isfinite(s_lo) & np.isfinite(s_hi))
+    s_lo[bad], s_hi[bad] = -np.inf, np.inf
+    if h is not None:
+        badh = ~(np.isfinite(h_lo) & np.isfinite(h_hi))
+        h_lo[badh], h_hi[badh] = -np.inf, np.inf
+    return Candidates(
+        np.asarray(rows, dtype=np.int64),
+        np.full(n, turn, dtype=np.int8),
+        np.full(n, kind, dtype=np.int8),
+        np.full(n, exit_idx, dtype=np.int8),
+        np.broadcast_to(np.asarray(certain, dtype=bool), (n,)).copy(),
+        s_lo,
+        s_hi,
+        h_lo,
+        h_hi,
+    )
+
+
+def _tri(mask) -> TriArray:
+    mask = np.asarray(mask, dtype=bool)
+    return TriArray(mask, ~mask)
+
+
+def _take(x, idx):
+    """Rows ``idx`` of a per-row value; 0-d values (the cell size, the radius) are shared by all rows."""
+    if np.ndim(VECINT.bounds(x)[0]) == 0:
+        return x
+    return x[idx]
+
+
+# -- batched versions of CellMap's decisions -----------------------------------------
+
+
+def _turn_conditions(T: CellTable, side: Side, k, th):
+    ops = T.ops
+    phi = th - ops.rational(ROTATION[side], 2) * ops.pi
+    tcc = _take(T.tcc_l[side], k)
+    pi = ops.pi
+    left = ops.lt(tcc - pi, phi) & ops.lt(phi, tcc)
+    right = (ops.lt(tcc, phi) & ops.lt(phi, tcc + pi)) | ops.lt(phi, tcc - pi)
+    return left, right
+
+
+def _arc_first(T: CellTable, side: Side, turn: str, k, s, th):
+    """Condition per exit side letter (and 'T': the turn completes first) that it is the first event."""
+    ops = T.ops
+    case = side.value + turn
+    K = _k.KERNELS[case]
+    args = (T.d, T.r, _take(T.tc_rep[side, turn], k), s, th)
+    exists: dict[str, object] = {}
+    turned: dict[str, object] = {}
+    for X in _CANONICAL_EVENTS:
+        A = _k.EVENT_SIDES[case][X]
+        cond = None
+        if A in K["exists"]:
+            for atom in K["exists"][A](ops, *args):
+                c = ops.ge0(atom)
+                cond = c if cond is None else cond & c
+        exists[A] = cond
+        turned[A] = K["turned"][A](ops, *args)
+    exists["T"] = None
+    turned["T"] = K["turned"]["T"](ops, *args)
+    first = {}
+    for A in turned:
+        cond = exists[A]
+        for B in turned:
+            if B == A:
+                continue
+            earlier = ops.lt(turned[A], turned[B])
+            c = earlier if exists[B] is None else (~exists[B]) | earlier
+            cond = c if cond is None else cond & c
+        first[A] = cond
+    return first, args
+
+
+def _ray_first(T: CellTable, k, x, y, exclude: int | None = None):
+    """Per side index: condition that the ray with the cell's command from (x, y) leaves through it first."""
+    ops = T.ops
+    tc = _take(T.tc_ray, k)
+    ok = T.ray_ok[k].copy()
+    if exclude is not None:
+        ok[:, exclude] = False
+    times = {}
+    for a, sd in enumerate(SIDES):
+        if ok[:, a].any():
+            times[a] = getattr(_k, f"ray_time_{sd.value}")(ops, T.d, tc, x, y)
+    first = {}
+    for a in times:
+        cond = _tri(ok[:, a])
+        for b in times:
+            if b == a:
+                continue
+            cond = cond & (ops.lt(times[a], times[b]) | _tri(~ok[:, b]))
+        first[a] = cond
+    return first, tc
+
+
+def _ray_exit(T: CellTable, a: int, tc, x, y):
+    ops = T.ops
+    lam = _k.point_level(ops, tc, x, y)
+    return getattr(_k, f"level_to_exit_{SIDES[a].value}")(ops, T.d, tc, lam)
+
+
+def _straight(T: CellTable, rows, k, x, y, exclude, certain_base) -> list[Candidates]:
+    out = []
+    first, tc = _ray_first(T, k, x, y, exclude)
+    for a, cond in first.items():
+        m = cond.maybe
+        if not m.any():
+            continue
+        idx = np.nonzero(m)[0]
+        s1 = _ray_exit(T, a, tc[idx], x[idx], y[idx])
+        out.append(_make(rows[idx], TURN_S, KIND_S, a, cond.yes[idx] & certain_base[idx], s1))
+    return out
+
+
+def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base) -> list[Candidates]:
+    """Candidates of the rows that turn ``turn`` (each row's own condition already in ``certain_base``)."""
+    out = []
+    if not len(rows):
+        return out
+    code = TURN_L if turn == "L" else TURN_R
+    first, args = _arc_first(T, side, turn, k, s, th)
+    K = _k.KERNELS[side.value + turn]
+    for A, cond in first.items():
+        m = cond.maybe
+        if not m.any():
+            continue
+        idx = np.nonzero(m)[0]
+        sub = tuple(_take(a, idx) for a in args)
+        base = cond.yes[idx] & certain_base[idx]
+        if A != "T":
+            s1, h1 = K["exit"][A](T.ops, *sub)
+            out.append(_make(rows[idx], code, KIND_C, SIDE_INDEX[Side(A)], base, s1, h1))
+            continue
+        x, y = K["turn_end"](T.ops, *sub)
+        kk = k[idx]
+        rfirst, tc = _ray_first(T, kk, x, y)
+        for b, rc in rfirst.items():
+            m2 = rc.maybe
+            if not m2.any():
+                continue
+            i2 = np.nonzero(m2)[0]
+            s1 = _ray_exit(T, b, tc[i2], x[i2], y[i2])
+            out.append(_make(rows[idx][i2], code, KIND_CS, b, base[i2] & rc.yes[i2], s1))
+    return out
+
+
+def _entry_point(T: CellTable, side: Side, s):
+    ops = T.ops
+    zero = ops.value(np.zeros(s.shape))
+    dd = ops.value(np.full(s.shape, 0.0)) + T.d
+    return {Side.S: (s, zero), Side.N: (s, dd), Side.W: (zero, s), Side.E: (dd, s)}[side]
+
+
+def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=None, exact=None) -> Candidates:
+    """Candidates of rows entering cells ``k`` across ``side``.
+
+    Each row is the box ``[s_lo, s_hi] x [h_lo, h_hi]`` (metres, radians;
+    float endpoints taken exactly) or, when ``exact`` is given (a sequence of
+    ``Fraction`` degrees, one per row), the segment ``[s_lo, s_hi] x {exact}``.
+    """
+    ops = T.ops
+    side = Side(side)
+    k = np.asarray(k, dtype=np.int64)
+    n = len(k)
+    rows = np.arange(n)
+    s = ops.interval(np.asarray(s_lo, dtype=float), np.asarray(s_hi, dtype=float))
+    parts: list[Candidates] = []
+    if exact is None:
+        th = ops.interval(np.asarray(h_lo, dtype=float), np.asarray(h_hi, dtype=float))
+        left, right = _turn_conditions(T, side, k, th)
+        hl, hh = np.asarray(h_lo, dtype=float), np.asarray(h_hi, dtype=float)
+        c_lo, c_hi = ops.bounds(_take(T.cmd_rad[side], k))
+        t_lo, t_hi = ops.bounds(_take(T.tie_rad[side], k))
+        may_straight = (hl <= c_hi) & (c_lo <= hh)
+        may_tie = (hl <= t_hi) & (t_lo <= hh)
+        for turn, cond in (("L", left), ("R", right)):
+            m = cond.maybe | may_straight | may_tie
+            idx = np.nonzero(m)[0]
+            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], cond.yes[idx])
+        idx = np.nonzero(may_straight)[0]
+        if len(idx):
+            x, y = _entry_point(T, side, s[idx])
+            parts += _straight(T, rows[idx], k[idx], x, y, SIDE_INDEX[side], np.zeros(len(idx), dtype=bool))
+        return Candidates.concat(parts)
+    exact = [Fraction(q) for q in exact]
+    turns = [T.turns_exact(int(kk), q) for kk, q in zip(k, exact)]
+    th = _deg_enclosure(ops, exact) if n else ops.interval(np.zeros(0), np.zeros(0))
+    for code, turn in ((TURN_L, "L"), (TURN_R, "R")):
+        idx = np.array([r for r in range(n) if code in turns[r]], dtype=np.int64)
+        if len(idx):
+            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], np.ones(len(idx), dtype=bool))
+    idx = np.array([r for r in range(n) if TURN_S in turns[r]], dtype=np.int64)
+    if len(idx):
+        x, y = _entry_point(T, side, s[idx])
+        parts += _straight(T, rows[idx], k[idx], x, y, SIDE_INDEX[side], np.ones(len(idx), dtype=bool))
+    return Candidates.concat(parts)
+
+
+# -- interior starts -------------------------------------------------------------------
+
+_LINES = (  # (side index, axis 0 = x / 1 = y, value as multiple of d)
+    (SIDE_INDEX[Side.W], 0, 0),
+    (SIDE_INDEX[Side.S], 1, 0),
+    (SIDE_INDEX[Side.E], 0, 1),
+    (SIDE_INDEX[Side.N], 1, 1),
+)
+
+
+def interior_candidates(T: CellTable, k, x, y, theta, x_hi=None, y_hi=None) -> tuple[Candidates, np.ndarray]:
+    """Candidates of configurations strictly inside cells ``k`` (cell-local ``x``, ``y``; ``theta`` radians).
+
+    ``x_hi``/``y_hi``, when given, make ``[x, x_hi] x [y, y_hi]`` the
+    position enclosure.  ``theta`` is a float taken exactly (an irrational number of degrees
+    unless it is 0, which is treated as the exact heading 0).  Returns the
+    candidates and a boolean array of rows that could not be decided (the
+    start lies within the enclosure width of a side line, a tangency, or the
+    turn direction is undecided); those rows have no candidates.
+    """
+    ops = T.ops
+    k = np.asarray(k, dtype=np.int64)
+    n = len(k)
+    rows = np.arange(n)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    xv = ops.interval(x, x if x_hi is None else np.asarray(x_hi, dtype=float))
+    yv = ops.interval(y, y if y_hi is None else np.asarray(y_hi, dtype=float))
+    thf = np.asarray(theta, dtype=float)
+    th = ops.value(thf)
+    tc = _take(T.tc_ray, k)
+    # heading error e = theta_c - theta, wrapped to (-pi, pi]: decide its sign
+    e = tc - th
+    twopi = ops.pi * 2
+    # shift by a multiple of 2 pi chosen in floats, then decide the sign rigorously
+    m = np.round(((np.asarray(ops.mid(e)) + np.pi) // (2 * np.pi)))
+    e = e - twopi * ops.value(m.astype(float))
+    e_lo, e_hi = ops.bounds(e)
+    undecided = np.zeros(n, dtype=bool)
+    exact_zero = thf == 0.0
+    parts: list[Candidates] = []
+    left = (e_lo > 0) & (e_hi < np.pi * (1 - 1e-12))
+    right = (e_hi < 0) & (e_lo > -np.pi * (1 - 1e-12))
+    # exact heading 0: decide straight / tie exactly
+    straight_rows = []
+    tie_rows = {TURN_L: [], TURN_R: []}
+    for r in np.nonzero(exact_zero)[0]:
+        t = T.turns_exact(int(k[r]), Fraction(0))
+        left[r] = right[r] = False
+        if t == (TURN_S,):
+            straight_rows.append(r)
+        else:
+            for code in t:
+                tie_rows[code].append(r)
+    undecided |= ~(left | right) & ~exact_zero
+    for code, mask in ((TURN_L, left), (TURN_R, right)):
+        idx = np.nonzero(mask)[0]
+        idx = np.concatenate([idx, np.array(tie_rows[code], dtype=np.int64)]).astype(np.int64)
+        if not len(idx):
+            continue
+        sigma = 1.0 if code == TURN_L else -1.0
+        parts_c, und = _interior_turn(T, code, sigma, rows[idx], k[idx], xv[idx], yv[idx], th[idx], e[idx])
+        parts += parts_c
+        undecided[idx[und]] = True
+    if straight_rows:
+        idx = np.array(straight_rows, dtype=np.int64)
+        parts += _straight(T, rows[idx], k[idx], xv[idx], yv[idx], None, np.ones(len(idx), dtype=bool))
+    cands = Candidates.concat(parts)
+    if len(cands):
+        keep = ~undecided[cands.row]
+        cands = Candidates(*(getattr(cands, f)[keep] for f in _CAND_FIELDS))
+    return cands, undecided
+
+
+def _interior_turn(T: CellTable, code, sigma, rows, k, x, y, th, e):
+    """Turn (left sigma=+1, right -1) from interior points: first crossing of a side line, else the ray."""
+    ops = T.ops
+    n = len(rows)
+    r = T.r
+    d = T.d
+    phi_t = e * sigma  # turn needed, in (0, pi]
+    sin_t, cos_t = ops.sin(th), ops.cos(th)
+    # centre of the turn circle; position after turning by phi: centre + r (sigma sin(th + sigma phi), -sigma cos(th + sigma phi))
+    cx = x - r * sin_t * sigma
+    cy = y + r * cos_t * sigma
+    und = np.zeros(n, dtype=bool)
+    hits = []
+    for a, axis, at in _LINES:
+        line = d * at if at else ops.value(np.zeros(n))
+        # x-lines: cx + sigma r sin(psi) = line  ->  sin(psi) = sigma (line - cx) / r, psi = th + sigma phi
+        # y-lines: cy - sigma r cos(psi) = line  ->  cos(psi) = sigma (cy - line) / r
+        if axis == 0:
+            u = (line - cx) * sigma / r
+        else:
+            u = (cy - line) * sigma / r
+        u_lo, u_hi = ops.bounds(u)
+        u_lo, u_hi = np.asarray(u_lo, dtype=float), np.asarray(u_hi, dtype=float)
+        nohit = (u_lo > 1) | (u_hi < -1)
+        ok = (u_lo > -1) & (u_hi < 1)
+        und |= ~nohit & ~ok  # the circle may be tangent to the line: a measure-zero case
+        if not ok.any():
+            hits.append(None)
+            continue
+        idx = np.nonzero(ok)[0]
+        uu = u[idx]
+        if axis == 0:
+            base = ops.asin(uu)
+            roots = (base, ops.pi - base)
+        else:
+            base = ops.acos(uu)
+            roots = (base, -base)
+        thi = th[idx]
+        cand = []
+        for psi in roots:
+            # phi = sigma (psi - th) mod 2 pi, smallest positive
+            raw = (psi - thi) * sigma
+            mid = np.asarray(ops.mid(raw), dtype=float)
+            kk = np.floor(mid / (2 * np.pi))
+            phi = raw - ops.pi * 2 * ops.value(kk)
+            p_lo, p_hi = ops.bounds(phi)
+            # enclosure touching 0 or 2 pi: the start is within the enclosure width of the line
+            bad = (p_lo <= 0) | (p_hi >= 2 * np.pi)
+            und[idx[bad]] = True
+            cand.append((phi, np.asarray(p_lo, dtype=float), np.asarray(p_hi, dtype=float)))
+        # earlier of the two roots
+        (pa, la, ha), (pb, lb, hb) = cand
+        a_first = ha < lb
+        b_first = hb < la
+        und[idx[~(a_first | b_first)]] = True
+        phi_lo = np.where(a_first, la, lb)
+        phi_hi = np.where(a_first, ha, hb)
+        hits.append((idx, a_first, pa, pb, phi_lo, phi_hi))
+    # the first event: a line hit before the turn completes, or the turn completing
+    t_lo, t_hi = ops.bounds(phi_t)
+    t_lo = np.asarray(t_lo, dtype=float)
+    t_hi = np.asarray(t_hi, dtype=float)
+    events_lo = [t_lo]
+    events_hi = [t_hi]
+    for h in hits:
+        lo = np.full(n, np.inf)
+        hi = np.full(n, np.inf)
+        if h is not None:
+            idx, _, _, _, plo, phi_ = h
+            lo[idx], hi[idx] = plo, phi_
+        events_lo.append(lo)
+        events_hi.append(hi)
+    E_lo = np.stack(events_lo)  # (5, n): 0 = turn completes, 1..4 = sides
+    E_hi = np.stack(events_hi)
+    winner = np.full(n, -1)
+    for ev in range(5):
+        others = [o for o in range(5) if o != ev]
+        win = np.all(E_hi[ev][None, :] < E_lo[others], axis=0) & np.isfinite(E_hi[ev])
+        winner[win] = ev
+    und |= winner < 0
+    out = []
+    for ev in range(1, 5):
+        h = hits[ev - 1]
+        sel = np.nonzero((winner == ev) & ~und)[0]
+        if h is None or not len(sel):
+            continue
+        idx, a_first, pa, pb, _, _ = h
+        pos = np.searchsorted(idx, sel)
+        a_idx = np.nonzero(a_first[pos])[0]
+        b_idx = np.nonzero(~a_first[pos])[0]
+        a, axis, at = _LINES[ev - 1]
+        for sub, phis in ((a_idx, pa), (b_idx, pb)):
+            if not len(sub):
+                continue
+            rr = sel[sub]
+            phi = phis[pos[sub]]
+            psi = th[rr] + phi * sigma
+            if axis == 0:
+                s1 = cy[rr] - r * ops.cos(psi) * sigma
+            else:
+                s1 = cx[rr] + r * ops.sin(psi) * sigma
+            lo_deg, _ = HEADING_RANGE_DEG[SIDES[a].opposite]
+            # heading in the next cell's convention: shift by a multiple of 2 pi chosen in floats
+            base = lo_deg * np.pi / 180
+            mid = np.asarray(ops.mid(psi), dtype=float)
+            kk = np.floor((mid - base) / (2 * np.pi))
+            h1 = psi - ops.pi * 2 * ops.value(kk)
+            out.append(_make(rows[rr], code, KIND_C, a, np.ones(len(rr), dtype=bool), s1, h1))
+    sel = np.nonzero((winner == 0) & ~und)[0]
+    if len(sel):
+        psi = th[sel] + phi_t[sel] * sigma
+        xt = cx[sel] + r * ops.sin(psi) * sigma
+        yt = cy[sel] - r * ops.cos(psi) * sigma
+        kk = k[sel]
+        rfirst, tc = _ray_first(T, kk, xt, yt)
+        for b, rc in rfirst.items():
+            m2 = rc.maybe
+            if not m2.any():
+                continue
+            i2 = np.nonzero(m2)[0]
+            s1 = _ray_exit(T, b, tc[i2], xt[i2], yt[i2])
+            out.append(_make(rows[sel][i2], code, KIND_CS, b, rc.yes[i2], s1))
+    return out, und

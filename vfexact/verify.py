@@ -1,0 +1,1558 @@
+"""Exact, certified verification of a whole policy: ``vfexact.verify``.
+
+What is computed
+----------------
+For every directed border ``b`` into a free cell (MODEL.md, "Border
+coordinates") the set ``B_b`` of configurations ``(s, θ)`` whose continuation
+reaches the obstacle is enclosed by two certified sets of boxes
+(:class:`BorderTube`):
+
+* the **outer** set ``O_b`` (every configuration of ``B_b`` lies in a box of
+  ``O_b``: a configuration in no outer box is *proved safe*), and
+* the **inner** set ``I_b`` (every configuration in a box of ``I_b`` is *proved
+  unsafe*).
+
+Boxes are a ``s_boxes x heading_boxes`` grid of the border's ``(s, θ)``
+rectangle (2-D part) and, for each of the at most two exact headings that can
+arrive on the border (the command of the cell behind it, after a completed
+turn, and the reflection of the command of the cell ahead, after a chord back
+through the border), ``line_boxes`` segments of that line (1-D part): paths
+that complete their turn carry the command exactly, so those sets are kept on
+their lines, never as thin slabs, and ties and straight flight on them are
+decided exactly.
+
+Propagation
+-----------
+The image of every box under its cell is enclosed with the closed-form
+kernels on outward-rounded intervals (:mod:`vfexact.engine`): a list of
+candidate continuations, each with its exit border and an enclosure of the
+exit, covering every configuration in the box.  Then
+
+* ``O`` is the **least fixed point** of ``O_b = {box : some candidate reaches
+  the obstacle (or may touch it at a vertex), or its exit enclosure meets
+  O}``, computed by a worklist from the cells next to the obstacle, each cell
+  re-evaluated only when a set on one of its exit borders grew.  The box
+  lattice is finite, so the iteration stops after finitely many steps; its
+  result satisfies ``Obs ∪ pre(O) ⊆ O`` (it is an inductive
+  over-approximation: a configuration that reaches the obstacle after ``n``
+  crossings lies in ``O`` by induction on ``n``), which a final pass checks
+  explicitly.  Trajectories that circulate forever without reaching the
+  obstacle never enter ``O`` unless the boxes are too coarse to separate them,
+  so loops are safe, not undecided, wherever the resolution allows.
+* ``I`` is the least fixed point of ``I_b = {box : every candidate certainly
+  reaches the obstacle, or its exit enclosure lies in I}`` (for a tie under
+  ``tie = "both"`` on an exact heading: every candidate of one of the two
+  turns).  ``I ⊆ B``.
+
+Verdicts and queries
+--------------------
+``classify`` follows each configuration forward on point intervals, crossing
+after crossing, until it reaches the obstacle (unsafe), a goal or the exit
+(safe), or a border where its enclosure lies outside ``O`` (safe) or inside
+``I`` (unsafe); only configurations that stay in the band ``O \\ I`` for
+``max_crossings`` crossings, or meet a measure-zero event (a tangency, a
+vertex) that the enclosures cannot decide, are "undecided".  A cell is
+*unsafe* when it has a witness: a configuration in it that ``classify``
+proves unsafe, re-checked by the 50-digit reference simulator; *safe* when
+``O`` is empty on every directed border leading out of it and it does not
+touch the obstacle; otherwise *undecided* (never reported safe).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from . import engine as E
+from .arith.vecint import VECINT
+from .errors import InputError
+from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
+from .scenario import CellKind, Outside, Scenario, Tie, exact_text
+
+__all__ = ["VerifySettings", "VerifyResult", "Witness", "verify", "SCHEMA"]
+
+SCHEMA = "vfexact.verify/1"
+
+SIDES = E.SIDES
+SIDE_INDEX = E.SIDE_INDEX
+# target codes of an edge
+T_UNSAFE, T_SAFE, T_UNKNOWN, T_RECT2, T_RECT1 = 0, 1, 2, 3, 4
+GROUP_VERTEX = 3
+
+
+@dataclass(frozen=True)
+class VerifySettings:
+    """Resolution and budgets of :func:`verify`.
+
+    ``s_boxes`` x ``heading_boxes``: the grid of the 2-D part on every border;
+    ``line_boxes``: segments per exact-heading line.  Finer grids tighten the
+    outer set (fewer undecided cells and samples) at a quadratic cost.
+    ``max_crossings``: border crossings :meth:`VerifyResult.classify` follows
+    before it answers "undecided".  ``samples_per_cell``: uniform samples per
+    free cell for the unsafe-fraction estimate and the witness search
+    (reproducible from ``seed``).  ``confidence``: of the unsafe-fraction
+    bounds (Clopper–Pearson).
+    """
+
+    s_boxes: int = 32
+    heading_boxes: int = 32
+    line_boxes: int = 256
+    max_crossings: int = 400
+    samples_per_cell: int = 256
+    seed: int = 0
+    confidence: float = 0.99
+
+    def __post_init__(self):
+        for name in ("s_boxes", "heading_boxes", "line_boxes", "max_crossings"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{name} must be a positive integer, got {v!r}")
+        if isinstance(self.samples_per_cell, bool) or not isinstance(self.samples_per_cell, int) or self.samples_per_cell < 0:
+            raise InputError(f"samples_per_cell must be a non-negative integer, got {self.samples_per_cell!r}")
+        if not (0 < self.confidence < 1):
+            raise InputError(f"confidence must lie in (0, 1), got {self.confidence!r}")
+
+    @classmethod
+    def from_tolerance(cls, tol: float, **kw) -> "VerifySettings":
+        """Boxes no wider than ``tol`` times the cell size in position and ``tol`` times 180 degrees in heading."""
+        if not (isinstance(tol, (int, float)) and 0 < tol <= 1):
+            raise InputError(f"tolerance must be a number in (0, 1], got {tol!r}")
+        n = max(1, math.ceil(1 / tol - 1e-12))
+        return cls(s_boxes=n, heading_boxes=n, line_boxes=8 * n, **kw)
+
+
+@dataclass
+class Witness:
+    """A configuration in an unsafe cell and its trajectory to the obstacle."""
+
+    cell: tuple[int, int]
+    x: float
+    y: float
+    theta: float  # radians
+    trajectory: object  # vfexact.sim.SimResult at 50 digits
+    confirmed: bool
+    theta_deg_exact: Fraction | None = None  # the exact heading, when the witness lies on an exact-heading line
+    on_border: str | None = None  # the side of the cell the witness lies on (None: strictly inside)
+
+    def to_dict(self) -> dict:
+        traj = self.trajectory
+        return {
+            "cell": list(self.cell),
+            "x": self.x,
+            "y": self.y,
+            "theta_rad": self.theta,
+            "theta_deg": exact_text(self.theta_deg_exact) if self.theta_deg_exact is not None else self.theta * 180 / math.pi,
+            "heading_exact": self.theta_deg_exact is not None,
+            "on_border": self.on_border,
+            "confirmed_by_simulation": self.confirmed,
+            "outcome": traj.outcome.value if traj is not None else None,
+            "trajectory": [p.to_dict() for p in traj.pieces] if traj is not None else [],
+        }
+
+
+# -- border layout ----------------------------------------------------------------------
+
+
+class _Layout:
+    """Directed borders (4 per free cell), their box grids and exact headings, and neighbourhoods."""
+
+    def __init__(self, sc: Scenario, st: VerifySettings):
+        self.sc = sc
+        self.st = st
+        self.T = E.CellTable(sc)
+        T = self.T
+        self.nc = len(T.cells)
+        self.nb = 4 * self.nc
+        d = T.d_exact
+        df = float(d)
+        self.s_edges = np.linspace(0.0, df, st.s_boxes + 1)
+        self.s_edges[-1] = df if Fraction(df) >= d else np.nextafter(df, np.inf)
+        self.line_edges = np.linspace(0.0, df, st.line_boxes + 1)
+        self.line_edges[-1] = self.s_edges[-1]
+        self.h_edges = {}
+        for side in SIDES:
+            lo, hi = HEADING_RANGE_DEG[side]
+            a, b = lo * math.pi / 180, hi * math.pi / 180
+            e = np.linspace(a, b, st.heading_boxes + 1)
+            e[0] = np.nextafter(a, -np.inf)
+            e[-1] = np.nextafter(b, np.inf)
+            self.h_edges[side] = e
+        # exact headings per directed border
+        self.heads: list[list[Fraction]] = []
+        for k, (i, j) in enumerate(T.cells):
+            for side in SIDES:
+                self.heads.append(self._exact_headings(i, j, side))
+        # neighbours: target code and border per (cell, exit side); vertex danger per (cell, side, end)
+        self.target = np.zeros((self.nc, 4), dtype=np.int64)  # T_UNSAFE / T_SAFE / -1 (free)
+        self.target_bid = np.full((self.nc, 4), -1, dtype=np.int64)
+        self.vertex = np.zeros((self.nc, 4, 2), dtype=bool)
+        self.touches = np.zeros(self.nc, dtype=bool)
+        for k, (i, j) in enumerate(T.cells):
+            for a, side in enumerate(SIDES):
+                di, dj = side.outward
+                kind = self._kind(i + di, j + dj)
+                if kind == "free":
+                    self.target[k, a] = -1
+                    self.target_bid[k, a] = 4 * T.index[(i + di, j + dj)] + SIDE_INDEX[side.opposite]
+                else:
+                    self.target[k, a] = T_UNSAFE if kind == "bad" else T_SAFE
+                    if kind == "bad":
+                        self.touches[k] = True
+                for end in (0, 1):
+                    vx, vy = _vertex(i, j, side, end)
+                    bad = any(self._kind(ci, cj) == "bad" for ci, cj in ((vx - 1, vy - 1), (vx, vy - 1), (vx - 1, vy), (vx, vy)))
+                    self.vertex[k, a, end] = bad
+                    self.touches[k] |= bad
+
+        # index of the command of cell k on the exact-heading lines of the border it leaves through side a
+        self.cmd_hidx = np.full((self.nc, 4), -1, dtype=np.int64)
+        for k in range(self.nc):
+            for a, side in enumerate(SIDES):
+                tb = self.target_bid[k, a]
+                if tb >= 0:
+                    h = normalise_on_side(side.opposite, T.theta_c[k])
+                    if h in self.heads[tb]:
+                        self.cmd_hidx[k, a] = self.heads[tb].index(h)
+        self._chord: dict = {}
+
+    def _kind(self, i, j) -> str:
+        sc = self.sc
+        if not (0 <= i < sc.nx and 0 <= j < sc.ny):
+            return "bad" if sc.outside is Outside.OBSTACLE else "safe"
+        kd = sc.kind(i, j)
+        if kd is CellKind.FREE:
+            return "free"
+        return "bad" if kd is CellKind.OBSTACLE else "safe"
+
+    def _exact_headings(self, i, j, side: Side) -> list[Fraction]:
+        sc = self.sc
+        lo, hi = HEADING_RANGE_DEG[side]
+        out: list[Fraction] = []
+        di, dj = side.outward
+        ui, uj = i + di, j + dj
+        if 0 <= ui < sc.nx and 0 <= uj < sc.ny and sc.kind(ui, uj) is CellKind.FREE:
+            h = normalise_on_side(side, Fraction(sc.heading(ui, uj)))
+            if lo < h < hi:
+                out.append(h)
+        q = Fraction(sc.heading(i, j))
+        refl = (180 - q) if not side.horizontal else (-q)
+        h = normalise_on_side(side, refl % 360)
+        if lo < h < hi and h not in out:
+            out.append(h)
+        return out
+
+
+    def chord_hidx(self, bid: int, q: Fraction) -> int:
+        """Index of the reflection of exact heading ``q`` (entering across border ``bid``) on the border back out."""
+        key = (bid, q)
+        hit = self._chord.get(key)
+        if hit is None:
+            k, a = divmod(bid, 4)
+            side = SIDES[a]
+            tb = int(self.target_bid[k, a])
+            hit = -1
+            if tb >= 0:
+                h = normalise_on_side(side.opposite, ((180 - q) if not side.horizontal else -q) % 360)
+                hit = self.heads[tb].index(h) if h in self.heads[tb] else -1
+            self._chord[key] = hit
+        return hit
+
+    def n2(self) -> int:
+        return self.st.s_boxes * self.st.heading_boxes
+
+    def nbox(self) -> int:
+        return self.n2() + 2 * self.st.line_boxes
+
+
+def _enclose(q: Fraction) -> tuple[float, float]:
+    """The tightest float interval containing the rational ``q``."""
+    f = float(q)
+    fq = Fraction(f)
+    if fq == q:
+        return (f, f)
+    return (f, float(np.nextafter(f, np.inf))) if fq < q else (float(np.nextafter(f, -np.inf)), f)
+
+
+def _vertex(i, j, side: Side, end: int) -> tuple[int, int]:
+    """Grid point of end 0 (west/south) or 1 of a cell's side."""
+    if side is Side.W:
+        return (i, j + end)
+    if side is Side.E:
+        return (i + 1, j + end)
+    if side is Side.S:
+        return (i + end, j)
+    return (i + end, j + 1)
+
+
+# -- edges: enclosed images of every box -------------------------------------------------------------
+
+
+@dataclass
+class _Edges:
+    src: np.ndarray
+    group: np.ndarray
+    code: np.ndarray
+    tgt: np.ndarray
+    hidx: np.ndarray
+    k0: np.ndarray
+    k1: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
+    or_box: np.ndarray  # per box of the source border: tie under "both" on an exact line
+
+
+def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
+    """Boxes [edges[k], edges[k+1]] meeting [lo, hi] (closed), clipped to the grid."""
+    n = len(edges) - 1
+    k0 = np.searchsorted(edges[1:], lo, side="left")
+    k1 = np.searchsorted(edges[:-1], hi, side="right") - 1
+    k0 = np.clip(k0, 0, n - 1)
+    k1 = np.clip(k1, 0, n - 1)
+    return k0, np.maximum(k1, k0)
+
+
+class _Propagator:
+    def __init__(self, L: _Layout, progress: Callable | None = None):
+        self.L = L
+        st = L.st
+        self.S2o = np.zeros((L.nb, st.s_boxes, st.heading_boxes), dtype=bool)
+        self.S1o = np.zeros((L.nb, 2, st.line_boxes), dtype=bool)
+        self.S2i = np.zeros_like(self.S2o)
+        self.S1i = np.zeros_like(self.S1o)
+        self.edges: dict[int, _Edges] = {}
+        self.stats = {"rounds_outer": 0, "rounds_inner": 0, "cell_evaluations": 0, "boxes_mapped": 0, "candidates": 0}
+        self.progress = progress
+
+    # ---- images
+    def ensure(self, cells: Iterable[int]):
+        todo = [k for k in cells if 4 * k not in self.edges]
+        if not todo:
+            return
+        L, st = self.L, self.L.st
+        for a, side in enumerate(SIDES):
+            bids = [4 * k + a for k in todo]
+            self._compute(side, bids)
+
+    def _compute(self, side: Side, bids: list[int]):
+        L, st, T = self.L, self.L.st, self.L.T
+        ns, nh, nl = st.s_boxes, st.heading_boxes, st.line_boxes
+        n2 = ns * nh
+        se, he = L.s_edges, L.h_edges[side]
+        # 2-D rows
+        bi, bk, bt = np.meshgrid(np.arange(len(bids)), np.arange(ns), np.arange(nh), indexing="ij")
+        bi, bk, bt = bi.ravel(), bk.ravel(), bt.ravel()
+        bid2 = np.asarray(bids)[bi]
+        k2 = bid2 // 4
+        c2 = E.border_candidates(T, side, k2, se[bk], se[bk + 1], he[bt], he[bt + 1])
+        src2 = bk * nh + bt
+        # 1-D rows
+        r_bid, r_loc, r_lo, r_hi, r_h = [], [], [], [], []
+        for bid in bids:
+            for hidx, h in enumerate(L.heads[bid]):
+                r_bid.append(np.full(nl, bid))
+                r_loc.append(n2 + hidx * nl + np.arange(nl))
+                r_lo.append(L.line_edges[:-1])
+                r_hi.append(L.line_edges[1:])
+                r_h.extend([h] * nl)
+        if r_bid:
+            bid1 = np.concatenate(r_bid)
+            loc1 = np.concatenate(r_loc)
+            c1 = E.border_candidates(T, side, bid1 // 4, np.concatenate(r_lo), np.concatenate(r_hi), exact=r_h)
+        else:
+            bid1 = np.zeros(0, dtype=np.int64)
+            loc1 = np.zeros(0, dtype=np.int64)
+            c1 = E.Candidates.empty()
+        self.stats["boxes_mapped"] += len(bid2) + len(bid1)
+        self.stats["candidates"] += len(c2) + len(c1)
+        parts = {bid: [] for bid in bids}
+        for cands, rbid, rloc, exact_rows in ((c2, bid2, src2, False), (c1, bid1, loc1, True)):
+            if not len(cands):
+                continue
+            ed = self._targets(side, cands, rbid, rloc, exact_rows, r_h if exact_rows else None)
+            order = np.argsort(ed["bid"], kind="stable")
+            for key in ed:
+                ed[key] = ed[key][order]
+            ub, starts = np.unique(ed["bid"], return_index=True)
+            ends = list(starts[1:]) + [len(order)]
+            for b, s0, s1 in zip(ub, starts, ends):
+                parts[int(b)].append({key: v[s0:s1] for key, v in ed.items()})
+        nbox = L.nbox()
+        for bid in bids:
+            ps = parts[bid]
+            cat = {key: np.concatenate([p[key] for p in ps]) for key in ps[0]} if ps else None
+            or_box = np.zeros(nbox, dtype=bool)
+            k = bid // 4
+            for hidx, h in enumerate(L.heads[bid]):
+                if T.tie is Tie.BOTH and T.turns_exact(k, h) == (E.TURN_L, E.TURN_R):
+                    or_box[n2 + hidx * nl: n2 + (hidx + 1) * nl] = True
+            if cat is None:
+                cat = {key: np.zeros(0, dtype=np.int64) for key in ("src", "group", "code", "tgt", "hidx", "k0", "k1", "t0", "t1")}
+            # a box without any candidate (never expected): treat as unknown, conservatively
+            have = np.zeros(nbox, dtype=bool)
+            have[cat["src"]] = True
+            valid = np.zeros(nbox, dtype=bool)
+            valid[:n2] = True
+            for hidx in range(len(L.heads[bid])):
+                valid[n2 + hidx * nl: n2 + (hidx + 1) * nl] = True
+            missing = np.nonzero(valid & ~have)[0]
+            if len(missing):
+                z = np.zeros(len(missing), dtype=np.int64)
+                extra = {"src": missing, "group": z, "code": z + T_UNKNOWN, "tgt": z - 1, "hidx": z, "k0": z, "k1": z, "t0": z, "t1": z}
+                cat = {key: np.concatenate([cat[key], extra[key]]) for key in extra}
+            order = np.argsort(cat["src"], kind="stable")
+            self.edges[bid] = _Edges(**{key: cat[key][order] for key in cat if key != "bid"}, or_box=or_box)
+
+    def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads):
+        """Translate candidates into edges: exit border and box ranges, or a sink."""
+        L, st = self.L, self.L.st
+        bid = rbid[c.row]
+        k = bid // 4
+        a = c.exit.astype(np.int64)
+        n = len(c)
+        code = np.full(n, T_RECT2, dtype=np.int64)
+        tgt = L.target_bid[k, a]
+        tcode = L.target[k, a]
+        code[tcode == T_UNSAFE] = T_UNSAFE
+        code[tcode == T_SAFE] = T_SAFE
+        free = tcode == -1
+        hidx = np.zeros(n, dtype=np.int64)
+        k0 = np.zeros(n, dtype=np.int64)
+        k1 = np.zeros(n, dtype=np.int64)
+        t0 = np.zeros(n, dtype=np.int64)
+        t1 = np.zeros(n, dtype=np.int64)
+        unknown = ~(np.isfinite(c.s_lo) & np.isfinite(c.s_hi))
+        # exact exit heading: CS and S paths carry the command; a chord of an exact row reflects it
+        line = c.kind != E.KIND_C
+        chord = np.zeros(n, dtype=bool)
+        if exact_rows:
+            chord = (c.kind == E.KIND_C) & (a == SIDE_INDEX[side])
+        lm = np.nonzero(free & line)[0]
+        hidx[lm] = L.cmd_hidx[k[lm], a[lm]]
+        for m in np.nonzero(free & chord)[0]:
+            hidx[m] = L.chord_hidx(int(rbid[c.row[m]]), heads[c.row[m]])
+        sel_ex = free & (line | chord)
+        code[sel_ex] = np.where(hidx[sel_ex] >= 0, T_RECT1, T_UNKNOWN)  # -1 never expected: the headings are closed
+        hidx[hidx < 0] = 0
+        sel = free & (code == T_RECT1)
+        if sel.any():
+            k0[sel], k1[sel] = _index_range(L.line_edges, c.s_lo[sel], c.s_hi[sel])
+        sel2 = free & (code == T_RECT2)
+        if sel2.any():
+            idx = np.nonzero(sel2)[0]
+            k0[idx], k1[idx] = _index_range(L.s_edges, c.s_lo[idx], c.s_hi[idx])
+            hl, hh = c.h_lo[idx].copy(), c.h_hi[idx].copy()
+            bad = ~(np.isfinite(hl) & np.isfinite(hh)) | (hh - hl >= 2 * np.pi)
+            for aa in range(4):
+                sub = np.nonzero(a[idx] == aa)[0]
+                if not len(sub):
+                    continue
+                tside = SIDES[aa].opposite
+                he = L.h_edges[tside]
+                lo_r, hi_r = he[0], he[-1]
+                # bring the enclosure into the side's range by whole turns where it lies outside
+                mid = (hl[sub] + hh[sub]) / 2
+                shift = np.where(np.isfinite(mid), np.floor((mid - lo_r) / (2 * np.pi)), 0) * 2 * np.pi
+                hl[sub] -= shift
+                hh[sub] -= shift
+                t0[idx[sub]], t1[idx[sub]] = _index_range(he, hl[sub], hh[sub])
+                full = bad[sub] | (hh[sub] < lo_r) | (hl[sub] > hi_r)
+                t0[idx[sub][full]] = 0
+                t1[idx[sub][full]] = st.heading_boxes - 1
+            k0[idx[bad]] = 0
+            k1[idx[bad]] = st.s_boxes - 1
+        # an unbounded position enclosure: every box of the exit border (the exit side itself is known)
+        u1 = unknown & (code == T_RECT1)
+        k0[u1], k1[u1] = 0, st.line_boxes - 1
+        u2 = unknown & (code == T_RECT2)
+        k0[u2], k1[u2], t0[u2], t1[u2] = 0, st.s_boxes - 1, 0, st.heading_boxes - 1
+        out = {
+            "bid": bid, "src": rloc[c.row], "group": c.turn.astype(np.int64), "code": code, "tgt": np.where(free, tgt, -1),
+            "hidx": hidx, "k0": k0, "k1": k1, "t0": t0, "t1": t1,
+        }
+        # possible touch of an obstacle vertex at an end of the exit side
+        d = L.s_edges[-1]
+        v0 = L.vertex[k, a, 0] & (c.s_lo <= 0)
+        v1 = L.vertex[k, a, 1] & (c.s_hi >= L.T.d_float)
+        vm = np.nonzero((v0 | v1 | (unknown & (L.vertex[k, a].any(axis=1)))) & (code != T_UNSAFE))[0]
+        if len(vm):
+            z = np.zeros(len(vm), dtype=np.int64)
+            extra = {"bid": bid[vm], "src": rloc[c.row[vm]], "group": z + GROUP_VERTEX, "code": z + T_UNSAFE, "tgt": z - 1,
+                     "hidx": z, "k0": z, "k1": z, "t0": z, "t1": z}
+            out = {key: np.concatenate([out[key], extra[key]]) for key in out}
+        return out
+
+    # ---- evaluation of one border's boxes against the current sets
+    def _edge_counts(self, ed: _Edges, S2, S1):
+        L, st = self.L, self.L.st
+        n = len(ed.src)
+        cnt = np.zeros(n, dtype=np.int64)
+        area = np.ones(n, dtype=np.int64)
+        r2 = np.nonzero(ed.code == T_RECT2)[0]
+        if len(r2):
+            tg = ed.tgt[r2]
+            ut, pos = np.unique(tg, return_inverse=True)
+            sat = np.zeros((len(ut), st.s_boxes + 1, st.heading_boxes + 1), dtype=np.int64)
+            sat[:, 1:, 1:] = S2[ut].cumsum(axis=1).cumsum(axis=2)
+            a0, a1, b0, b1 = ed.k0[r2], ed.k1[r2] + 1, ed.t0[r2], ed.t1[r2] + 1
+            cnt[r2] = sat[pos, a1, b1] - sat[pos, a0, b1] - sat[pos, a1, b0] + sat[pos, a0, b0]
+            area[r2] = (a1 - a0) * (b1 - b0)
+        r1 = np.nonzero(ed.code == T_RECT1)[0]
+        if len(r1):
+            tg = ed.tgt[r1]
+            ut, pos = np.unique(tg, return_inverse=True)
+            pre = np.zeros((len(ut), 2, st.line_boxes + 1), dtype=np.int64)
+            pre[:, :, 1:] = S1[ut].cumsum(axis=2)
+            h = ed.hidx[r1]
+            cnt[r1] = pre[pos, h, ed.k1[r1] + 1] - pre[pos, h, ed.k0[r1]]
+            area[r1] = ed.k1[r1] + 1 - ed.k0[r1]
+        return cnt, area
+
+    def _eval_outer(self, bid: int) -> np.ndarray:
+        ed = self.edges[bid]
+        cnt, _ = self._edge_counts(ed, self.S2o, self.S1o)
+        hit = (ed.code == T_UNSAFE) | (ed.code == T_UNKNOWN) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt > 0))
+        nbox = self.L.nbox()
+        return np.bincount(ed.src[hit], minlength=nbox) > 0
+
+    def _eval_inner(self, bid: int) -> np.ndarray:
+        ed = self.edges[bid]
+        cnt, area = self._edge_counts(ed, self.S2i, self.S1i)
+        ok = (ed.code == T_UNSAFE) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt == area))
+        real = ed.group != GROUP_VERTEX
+        nbox = self.L.nbox()
+        bad = np.bincount(ed.src[real & ~ok], minlength=nbox)
+        have = np.bincount(ed.src[real], minlength=nbox)
+        inner = (have > 0) & (bad == 0)
+        if ed.or_box.any():
+            out = inner & ~ed.or_box
+            for g in (E.TURN_L, E.TURN_R):
+                sel = real & (ed.group == g)
+                bg = np.bincount(ed.src[sel & ~ok], minlength=nbox)
+                hg = np.bincount(ed.src[sel], minlength=nbox)
+                out |= ed.or_box & (hg > 0) & (bg == 0)
+            inner = out
+        return inner
+
+    def _store(self, bid: int, flat: np.ndarray, S2, S1) -> bool:
+        st = self.L.st
+        n2 = st.s_boxes * st.heading_boxes
+        new2 = flat[:n2].reshape(st.s_boxes, st.heading_boxes)
+        new1 = flat[n2:].reshape(2, st.line_boxes)
+        grew = bool((new2 & ~S2[bid]).any() or (new1 & ~S1[bid]).any())
+        if grew:
+            S2[bid] |= new2
+            S1[bid] |= new1
+        return grew
+
+    def _upstream(self, bid: int) -> int | None:
+        """The free cell whose exit is directed border ``bid`` (the cell behind it), or None."""
+        L = self.L
+        k, a = divmod(bid, 4)
+        i, j = L.T.cells[k]
+        di, dj = SIDES[a].outward
+        return L.T.index.get((i + di, j + dj))
+
+    def run(self, which: str, seeds: set[int]):
+        S2, S1 = (self.S2o, self.S1o) if which == "outer" else (self.S2i, self.S1i)
+        ev = self._eval_outer if which == "outer" else self._eval_inner
+        work = set(seeds)
+        rounds = 0
+        while work:
+            rounds += 1
+            batch = sorted(work)
+            work.clear()
+            self.ensure(batch)
+            for k in batch:
+                self.stats["cell_evaluations"] += 1
+                for a in range(4):
+                    bid = 4 * k + a
+                    if self._store(bid, ev(bid), S2, S1):
+                        u = self._upstream(bid)
+                        if u is not None:
+                            work.add(u)
+            if self.progress:
+                self.progress(which, rounds, len(self.edges) // 4, len(work))
+        self.stats["rounds_" + which] = rounds
+
+    def check_inductive(self) -> bool:
+        """Re-evaluate every mapped border: the outer sets must not grow (Obs ∪ pre(O) ⊆ O)."""
+        for bid in sorted(self.edges):
+            new = self._eval_outer(bid)
+            st = self.L.st
+            n2 = st.s_boxes * st.heading_boxes
+            if (new[:n2].reshape(st.s_boxes, st.heading_boxes) & ~self.S2o[bid]).any():
+                return False
+            if (new[n2:].reshape(2, st.line_boxes) & ~self.S1o[bid]).any():
+                return False
+        # borders never mapped: all their exits lead to empty outer sets and touch nothing
+        L = self.L
+        for k in range(L.nc):
+            if 4 * k in self.edges:
+                continue
+            if L.touches[k]:
+                return False
+            for a in range(4):
+                tb = L.target_bid[k, a]
+                if tb >= 0 and (self.S2o[tb].any() or self.S1o[tb].any()):
+                    return False
+        return True
+
+
+# -- following configurations (classify) ---------------------------------------------------------
+
+_UNSAFE, _SAFE, _UNDECIDED = 0, 1, 2
+VERDICTS = ("unsafe", "safe", "undecided")
+
+
+class _Tree:
+    """AND/OR tree of continuations: AND where the enclosures do not decide which candidate is the
+    true one (all must agree), OR at a tie under ``tie = "both"`` (either continuation may happen)."""
+
+    def __init__(self, n: int):
+        self.kind = [0] * n  # 0 leaf, 1 and, 2 or
+        self.children: list[list[int] | None] = [None] * n
+        self.value = [-1] * n
+
+    def split(self, node: int, kind: int, m: int) -> list[int]:
+        base = len(self.kind)
+        self.kind.extend([0] * m)
+        self.children.extend([None] * m)
+        self.value.extend([-1] * m)
+        self.kind[node] = kind
+        self.children[node] = list(range(base, base + m))
+        return self.children[node]
+
+    def evaluate(self, node: int) -> int:
+        stack = [(node, False)]
+        res: dict[int, int] = {}
+        while stack:
+            nd, done = stack.pop()
+            if self.kind[nd] == 0:
+                v = self.value[nd]
+                res[nd] = _UNDECIDED if v < 0 else v
+                continue
+            ch = self.children[nd]
+            if not done:
+                stack.append((nd, True))
+                stack.extend((c, False) for c in ch)
+                continue
+            vals = [res[c] for c in ch]
+            if self.kind[nd] == 1:
+                v = vals[0] if all(x == vals[0] for x in vals) else _UNDECIDED
+            else:
+                v = _UNSAFE if _UNSAFE in vals else (_SAFE if all(x == _SAFE for x in vals) else _UNDECIDED)
+            res[nd] = v
+        return res[node]
+
+
+@dataclass
+class _Branches:
+    node: np.ndarray
+    bid: np.ndarray
+    s_lo: np.ndarray
+    s_hi: np.ndarray
+    h_lo: np.ndarray
+    h_hi: np.ndarray
+    hidx: np.ndarray  # -1: numeric heading
+
+    FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx")
+
+    @staticmethod
+    def make(parts: list[dict]) -> "_Branches":
+        parts = [p for p in parts if len(p["node"])]
+        if not parts:
+            z = np.zeros(0)
+            zi = np.zeros(0, dtype=np.int64)
+            return _Branches(zi, zi, z, z, z, z, zi)
+        return _Branches(*(np.concatenate([np.asarray(p[f]) for p in parts]) for f in _Branches.FIELDS))
+
+    def take(self, idx) -> "_Branches":
+        return _Branches(*(getattr(self, f)[idx] for f in self.FIELDS))
+
+    def __len__(self):
+        return len(self.node)
+
+
+def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi):
+    """Candidates of one row (only one of which is the true continuation) that continue on the same
+    border with the same exact heading and overlapping positions are replaced by one with the hull
+    of their enclosures: the true state lies in it (coincidences such as a turn that completes
+    exactly on a border give two candidates for one state)."""
+    keep, hull, seen = [], {}, {}
+    for m in idx:
+        m = int(m)
+        if code[m] != 3:
+            keep.append(m)
+            continue
+        key = (int(nb[m]), int(hidx[m]))
+        if hidx[m] < 0 or key not in seen or not (
+            cands.s_lo[m] <= hull[seen[key]][1] and hull[seen[key]][0] <= cands.s_hi[m]
+        ):
+            # numeric headings, or disjoint positions: separate continuations
+            if hidx[m] < 0 or key not in seen:
+                if key not in seen:
+                    seen[key] = m
+                hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+                keep.append(m)
+                continue
+            keep.append(m)
+            hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+            continue
+        if key not in seen:
+            seen[key] = m
+            keep.append(m)
+            hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+            continue
+        a = hull[seen[key]]
+        b = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+        hull[seen[key]] = (min(a[0], b[0]), max(a[1], b[1]), np.fmin(a[2], b[2]), np.fmax(a[3], b[3]))
+    return np.array(keep, dtype=np.int64), hull
+
+
+class _Follower:
+    def __init__(self, prop: _Propagator):
+        self.P = prop
+        self.L = prop.L
+
+    # -- the border sets at a row's enclosure
+    def _lookup(self, br: _Branches):
+        L, P, st = self.L, self.P, self.L.st
+        n = len(br)
+        safe = np.zeros(n, dtype=bool)
+        unsafe = np.zeros(n, dtype=bool)
+        if not n:
+            return safe, unsafe
+        k0, k1 = _index_range(L.s_edges, br.s_lo, br.s_hi)
+        side = br.bid % 4
+        t0 = np.zeros(n, dtype=np.int64)
+        t1 = np.zeros(n, dtype=np.int64)
+        num = br.hidx < 0
+        for a in range(4):
+            m = np.nonzero((side == a) & num)[0]
+            if len(m):
+                t0[m], t1[m] = _index_range(L.h_edges[SIDES[a]], br.h_lo[m], br.h_hi[m])
+        small = (k1 - k0 <= 1) & (t1 - t0 <= 1) & num
+        corners = [(k0, t0), (k0, t1), (k1, t0), (k1, t1)]
+        o = np.zeros(n, dtype=bool)
+        i_all = np.ones(n, dtype=bool)
+        for kk, tt in corners:
+            o |= P.S2o[br.bid, kk, tt]
+            i_all &= P.S2i[br.bid, kk, tt]
+        safe |= small & ~o
+        unsafe |= small & i_all
+        ex = ~num
+        if ex.any():
+            l0, l1 = _index_range(L.line_edges, br.s_lo, br.s_hi)
+            h = np.where(ex, br.hidx, 0)
+            sm = (l1 - l0 <= 1) & ex
+            o1 = P.S1o[br.bid, h, l0] | P.S1o[br.bid, h, l1]
+            i1 = P.S1i[br.bid, h, l0] & P.S1i[br.bid, h, l1]
+            safe |= sm & ~o1
+            unsafe |= sm & i1 & ~safe
+        unsafe &= ~safe  # cannot both hold (I ⊆ O); keep the proof of safety if enclosures overlap
+        return safe, unsafe
+
+    def _outcomes(self, cands: E.Candidates, k: np.ndarray, entry_side: Side | None, exact_heads):
+        """Per candidate: (code, next bid, hidx) with code 0 unsafe, 1 safe, 2 undecided, 3 continue."""
+        L = self.L
+        a = cands.exit.astype(np.int64)
+        kk = k[cands.row]
+        n = len(cands)
+        code = np.full(n, 3, dtype=np.int64)
+        tcode = L.target[kk, a]
+        code[tcode == T_UNSAFE] = _UNSAFE
+        code[tcode == T_SAFE] = _SAFE
+        unknown = ~(np.isfinite(cands.s_lo) & np.isfinite(cands.s_hi))
+        v = (L.vertex[kk, a, 0] & (cands.s_lo <= 0)) | (L.vertex[kk, a, 1] & (cands.s_hi >= L.T.d_float))
+        code[(v | unknown) & (code != _UNSAFE)] = _UNDECIDED
+        nb = np.where(tcode == -1, L.target_bid[kk, a], -1)
+        hidx = np.full(n, -1, dtype=np.int64)
+        cont = code == 3
+        lm = np.nonzero(cont & (cands.kind != E.KIND_C))[0]
+        hidx[lm] = L.cmd_hidx[kk[lm], a[lm]]
+        code[lm[hidx[lm] < 0]] = _UNDECIDED
+        if exact_heads is not None and entry_side is not None:
+            for m in np.nonzero(cont & (cands.kind == E.KIND_C) & (a == SIDE_INDEX[entry_side]))[0]:
+                src_bid = 4 * int(kk[m]) + SIDE_INDEX[entry_side]
+                hidx[m] = L.chord_hidx(src_bid, exact_heads[cands.row[m]])
+                if hidx[m] < 0:
+                    code[m] = _UNDECIDED
+        # numeric exit headings into the next side's range
+        h_lo, h_hi = cands.h_lo.copy(), cands.h_hi.copy()
+        for aa in range(4):
+            sub = np.nonzero((a == aa) & (hidx < 0) & (code == 3))[0]
+            if not len(sub):
+                continue
+            lo_r = L.h_edges[SIDES[aa].opposite][0]
+            mid = (h_lo[sub] + h_hi[sub]) / 2
+            bad = ~np.isfinite(mid)
+            code[sub[bad]] = _UNDECIDED
+            shift = np.where(bad, 0, np.floor((np.where(bad, 0, mid) - lo_r) / (2 * np.pi))) * 2 * np.pi
+            h_lo[sub] -= shift
+            h_hi[sub] -= shift
+        return code, nb, hidx, h_lo, h_hi
+
+    def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray):
+        """Attach each row's candidates to its tree node; return the continuing branches."""
+        order = np.argsort(cands.row, kind="stable")
+        rows = cands.row[order]
+        out = {f: [] for f in _Branches.FIELDS}
+        ur, starts = np.unique(rows, return_index=True)
+        ends = list(starts[1:]) + [len(rows)]
+        seen = np.zeros(len(nodes), dtype=bool)
+        for r, s0, s1 in zip(ur, starts, ends):
+            seen[r] = True
+            idx = order[s0:s1]
+            node = int(nodes[r])
+            groups = None
+            hull: dict[int, tuple] = {}
+            if len(idx) == 1:
+                leaves = [node]
+            elif or_rows[r] and len(set(cands.turn[idx].tolist())) > 1:
+                turns = sorted(set(cands.turn[idx].tolist()))
+                gnodes = tree.split(node, 2, len(turns))
+                leaves = []
+                for g, gn in zip(turns, gnodes):
+                    sub = [m for m in idx if cands.turn[m] == g]
+                    leaves += [gn] if len(sub) == 1 else tree.split(gn, 1, len(sub))
+                idx = np.array([m for g in turns for m in idx if cands.turn[m] == g])
+                groups = turns
+            else:
+                idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi)
+                leaves = [node] if len(idx) == 1 else tree.split(node, 1, len(idx))
+            for leaf, m in zip(leaves, idx):
+                c = int(code[m])
+                if c != 3:
+                    tree.value[leaf] = c
+                    continue
+                out["node"].append(leaf)
+                out["bid"].append(int(nb[m]))
+                sl, sh, hl, hh = hull.get(int(m), (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])) if groups is None and len(idx) else (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+                out["s_lo"].append(sl)
+                out["s_hi"].append(sh)
+                out["h_lo"].append(hl)
+                out["h_hi"].append(hh)
+                out["hidx"].append(int(hidx[m]))
+        for r in np.nonzero(~seen)[0]:  # no candidate at all: cannot decide
+            tree.value[int(nodes[r])] = _UNDECIDED
+        return _Branches.make([{f: np.asarray(out[f], dtype=(np.int64 if f in ("node", "bid", "hidx") else float)) for f in out}])
+
+    def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
+        L, T = self.L, self.L.T
+        steps = 0
+        while len(br):
+            safe, unsafe = self._lookup(br)
+            for m in np.nonzero(safe)[0]:
+                tree.value[int(br.node[m])] = _SAFE
+            for m in np.nonzero(unsafe)[0]:
+                tree.value[int(br.node[m])] = _UNSAFE
+            br = br.take(np.nonzero(~(safe | unsafe))[0])
+            if not len(br):
+                break
+            if steps >= max_crossings:
+                break  # leaves stay undecided
+            steps += 1
+            nxt = []
+            side = br.bid % 4
+            for a in range(4):
+                for exact in (False, True):
+                    m = np.nonzero((side == a) & ((br.hidx >= 0) == exact))[0]
+                    if not len(m):
+                        continue
+                    sub = br.take(m)
+                    k = sub.bid // 4
+                    if exact:
+                        heads = [L.heads[int(b)][int(h)] for b, h in zip(sub.bid, sub.hidx)]
+                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads)
+                        or_rows = np.array([T.tie is Tie.BOTH and T.turns_exact(int(kk), q) == (E.TURN_L, E.TURN_R)
+                                            for kk, q in zip(k, heads)], dtype=bool)
+                    else:
+                        heads = None
+                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, sub.h_lo, sub.h_hi)
+                        or_rows = np.zeros(len(m), dtype=bool)
+                    code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads)
+                    nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows))
+            br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
+
+    def classify_border(self, bids, s, theta, hidx, max_crossings: int) -> np.ndarray:
+        """Verdict codes of border configurations: directed border ``bids``, position ``s`` (float, exact),
+        heading ``theta`` (radians float, taken exactly) where ``hidx < 0``, else the exact heading
+        ``heads[bid][hidx]``."""
+        n = len(bids)
+        tree = _Tree(n)
+        s = np.asarray(s, dtype=float)
+        th = np.asarray(theta, dtype=float)
+        hidx = np.asarray(hidx, dtype=np.int64)
+        br = _Branches(np.arange(n, dtype=np.int64), np.asarray(bids, dtype=np.int64), s.copy(), s.copy(),
+                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx)
+        self.follow(tree, br, max_crossings)
+        return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
+
+    def classify(self, points: np.ndarray, max_crossings: int) -> np.ndarray:
+        L, T, sc = self.L, self.L.T, self.L.sc
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise InputError(f"points must be an (N, 3) array of (x, y, theta), got shape {pts.shape}")
+        if not np.all(np.isfinite(pts)):
+            raise InputError("points must be finite numbers")
+        n = len(pts)
+        tree = _Tree(n)
+        d = T.d_exact
+        interior = {"row": [], "k": [], "x": [], "y": [], "th": []}
+        border = {f: [] for f in _Branches.FIELDS}
+        for r in range(n):
+            x, y, th = (float(v) for v in pts[r])
+            fx, fy = Fraction(x), Fraction(y)
+            i, j = math.floor(fx / d), math.floor(fy / d)
+            on_x = fx == i * d
+            on_y = fy == j * d
+            # the closed cells containing the point
+            ci = [i - 1, i] if on_x else [i]
+            cj = [j - 1, j] if on_y else [j]
+            cells = [(a, b) for a in ci for b in cj]
+            inside = [(a, b) for (a, b) in cells if 0 <= a < sc.nx and 0 <= b < sc.ny]
+            if not inside:
+                raise InputError(f"point {r} ({x}, {y}) lies outside the map")
+            kinds = [sc.kind(a, b) for (a, b) in inside]
+            if CellKind.FREE not in kinds:
+                raise InputError(f"point {r} ({x}, {y}) does not lie in a free cell")
+            if CellKind.OBSTACLE in kinds or (len(inside) < len(cells) and sc.outside is Outside.OBSTACLE):
+                tree.value[r] = _UNSAFE  # touches the obstacle (or the geofence) at time 0
+                continue
+            if not (on_x or on_y):
+                interior["row"].append(r)
+                interior["k"].append(T.index[(i, j)])
+                interior["x"].append(_enclose(fx - i * d))
+                interior["y"].append(_enclose(fy - j * d))
+                interior["th"].append(th)
+                continue
+            if on_x and on_y:
+                tree.value[r] = _UNDECIDED  # a grid vertex: measure zero (docs/model-decisions.md)
+                continue
+            # on one border line: the cell the motion goes into (MODEL decision 3)
+            c, s_ = math.cos(th), math.sin(th)
+            if on_x:
+                comp, side_into_east, s_val = c, Side.W, fy - j * d
+                into = (i, j) if comp > 0 else (i - 1, j)
+                side = Side.W if comp > 0 else Side.E
+            else:
+                comp, s_val = s_, fx - i * d
+                into = (i, j) if comp > 0 else (i, j - 1)
+                side = Side.S if comp > 0 else Side.N
+            if abs(comp) < 1e-12:
+                tree.value[r] = _UNDECIDED  # along the grid line: measure zero
+                continue
+            if not (0 <= into[0] < sc.nx and 0 <= into[1] < sc.ny) or sc.kind(*into) is CellKind.GOAL:
+                tree.value[r] = _SAFE  # leaves the analysed area under "exit", or arrives
+                continue
+            lo, _ = HEADING_RANGE_DEG[side]
+            base = lo * math.pi / 180
+            thn = th - math.floor((th - base) / (2 * math.pi)) * 2 * math.pi
+            sv = float(s_val)
+            border["node"].append(r)
+            border["bid"].append(4 * T.index[into] + SIDE_INDEX[side])
+            s_lo_ = sv if Fraction(sv) == s_val else np.nextafter(sv, -np.inf)
+            s_hi_ = sv if Fraction(sv) == s_val else np.nextafter(sv, np.inf)
+            border["s_lo"].append(s_lo_)
+            border["s_hi"].append(s_hi_)
+            # the heading shift by whole turns is rounded: enclose it
+            border["h_lo"].append(np.nextafter(np.nextafter(thn, -np.inf), -np.inf))
+            border["h_hi"].append(np.nextafter(np.nextafter(thn, np.inf), np.inf))
+            border["hidx"].append(-1)
+        starts = []
+        if interior["row"]:
+            rows = np.asarray(interior["row"], dtype=np.int64)
+            k = np.asarray(interior["k"], dtype=np.int64)
+            # cell-local coordinates: the subtraction above is exact in Fractions; enclose the float
+            xs = np.asarray(interior["x"])
+            ys = np.asarray(interior["y"])
+            cands, und = E.interior_candidates(T, k, xs[:, 0], ys[:, 0], np.asarray(interior["th"]), xs[:, 1], ys[:, 1])
+            for r in rows[und]:
+                tree.value[int(r)] = _UNDECIDED
+            code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, None, None)
+            or_rows = np.zeros(len(rows), dtype=bool)
+            if T.tie is Tie.BOTH:
+                or_rows = np.array([float(t) == 0.0 and T.turns_exact(int(kk), Fraction(0)) == (E.TURN_L, E.TURN_R)
+                                    for kk, t in zip(k, interior["th"])], dtype=bool)
+            keep = ~und
+            starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows) if len(cands) else _Branches.make([]))
+            # rows without candidates that were not undecided cannot occur; _expand marks them undecided
+        if border["node"]:
+            starts.append(_Branches.make([{f: np.asarray(border[f], dtype=(np.int64 if f in ("node", "bid", "hidx") else float)) for f in border}]))
+        br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in starts])
+        self.follow(tree, br, max_crossings)
+        return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
+
+
+# -- statistics -------------------------------------------------------------------------------------
+
+
+def _betacf(a: float, b: float, x: float) -> float:
+    """Continued fraction of the regularised incomplete beta function (modified Lentz)."""
+    tiny = 1e-300
+    qab, qap, qam = a + b, a + 1, a - 1
+    c, dd = 1.0, 1 - qab * x / qap
+    dd = tiny if abs(dd) < tiny else dd
+    dd = 1 / dd
+    h = dd
+    for m in range(1, 400):
+        m2 = 2 * m
+        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
+        dd = 1 + aa * dd
+        dd = tiny if abs(dd) < tiny else dd
+        c = 1 + aa / c
+        c = tiny if abs(c) < tiny else c
+        dd = 1 / dd
+        h *= dd * c
+        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
+        dd = 1 + aa * dd
+        dd = tiny if abs(dd) < tiny else dd
+        c = 1 + aa / c
+        c = tiny if abs(c) < tiny else c
+        dd = 1 / dd
+        de = dd * c
+        h *= de
+        if abs(de - 1) < 1e-15:
+            break
+    return h
+
+
+def _betainc(a: float, b: float, x: float) -> float:
+    if x <= 0:
+        return 0.0
+    if x >= 1:
+        return 1.0
+    lbt = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    if x < (a + 1) / (a + b + 2):
+        return math.exp(lbt) * _betacf(a, b, x) / a
+    return 1 - math.exp(lbt) * _betacf(b, a, 1 - x) / b
+
+
+def _beta_quantile(a: float, b: float, q: float) -> float:
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        if _betainc(a, b, mid) < q:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
+    """Two-sided Clopper–Pearson interval for ``k`` successes in ``n`` trials (rounded outward)."""
+    if n == 0:
+        return (0.0, 1.0)
+    alpha = 1 - confidence
+    lower = 0.0 if k == 0 else _beta_quantile(k, n - k + 1, alpha / 2)[0]
+    upper = 1.0 if k == n else _beta_quantile(k + 1, n - k, 1 - alpha / 2)[1]
+    return (max(0.0, lower), min(1.0, upper))
+
+
+# -- the result ---------------------------------------------------------------------------------------
+
+
+@dataclass
+class CellReport:
+    cell: tuple[int, int]
+    status: str
+    reason: str
+    unsafe_fraction: tuple[float, float, float]  # estimate, lower, upper
+    samples: dict
+    witness: Witness | None = None
+
+
+class VerifyResult:
+    """What :func:`verify` proved about a scenario (see the module docstring).
+
+    ``cell_status(i, j)`` is ``"safe"`` (proved: no configuration in the cell
+    reaches the obstacle), ``"unsafe"`` (proved, with a witness) or
+    ``"undecided"`` (neither could be proved at the chosen resolution; never
+    counted as safe).
+    """
+
+    def __init__(self, scenario: Scenario, settings: VerifySettings, layout: _Layout, prop: _Propagator,
+                 cells: dict, stats: dict, inductive: bool):
+        self.scenario = scenario
+        self.settings = settings
+        self._L = layout
+        self._P = prop
+        self._F = _Follower(prop)
+        self._cells: dict[tuple[int, int], CellReport] = cells
+        self.stats = stats
+        self.inductive = inductive
+
+    # -- verdicts
+    def cell_status(self, i: int, j: int) -> str:
+        return self._cell(i, j).status
+
+    def _cell(self, i, j) -> CellReport:
+        try:
+            return self._cells[(int(i), int(j))]
+        except KeyError:
+            raise InputError(f"cell ({i}, {j}) is not a free cell of the scenario") from None
+
+    def unsafe_cells(self) -> list[tuple[int, int]]:
+        return [c for c, r in sorted(self._cells.items()) if r.status == "unsafe"]
+
+    def safe_cells(self) -> list[tuple[int, int]]:
+        return [c for c, r in sorted(self._cells.items()) if r.status == "safe"]
+
+    def undecided_cells(self) -> list[tuple[int, int]]:
+        return [c for c, r in sorted(self._cells.items()) if r.status == "undecided"]
+
+    def witness(self, i: int, j: int) -> Witness | None:
+        return self._cell(i, j).witness
+
+    def unsafe_fraction(self, i: int, j: int) -> tuple[float, float, float]:
+        """(estimate, lower, upper) of the unsafe fraction of the cell's configuration volume.
+
+        Exactly 0 for a proved-safe cell.  Otherwise from ``samples_per_cell``
+        uniform samples classified exactly; the bounds are Clopper–Pearson at
+        ``settings.confidence`` with undecided samples counted against both
+        bounds (a statistical statement, not a proof).
+        """
+        return self._cell(i, j).unsafe_fraction
+
+    # -- queries
+    def classify(self, points) -> np.ndarray:
+        """``"unsafe"`` / ``"safe"`` / ``"undecided"`` for each row (x, y, theta radians) of ``points``."""
+        codes = self._F.classify(np.asarray(points, dtype=float), self.settings.max_crossings)
+        return np.array(VERDICTS, dtype=object)[codes].astype(str)
+
+    def border_set(self, i: int, j: int, side: str | Side) -> "BorderTube":
+        """The enclosure of ``B_b`` on the directed border into free cell ``(i, j)`` across ``side``."""
+        side = Side(side)
+        k = self._L.T.index.get((int(i), int(j)))
+        if k is None:
+            raise InputError(f"cell ({i}, {j}) is not a free cell of the scenario")
+        return BorderTube(self._L, self._P, 4 * k + SIDE_INDEX[side])
+
+    def band(self) -> dict:
+        """The undecided band ``O \\ I``: box sizes and its total measure over all borders."""
+        L, P, st = self._L, self._P, self.settings
+        ds = float(L.s_edges[1] - L.s_edges[0])
+        dh = math.pi / st.heading_boxes
+        gap2 = int((P.S2o & ~P.S2i).sum())
+        gap1 = int((P.S1o & ~P.S1i).sum())
+        return {
+            "box_width_m": ds,
+            "box_height_rad": dh,
+            "line_box_width_m": float(L.line_edges[1] - L.line_edges[0]),
+            "band_boxes_2d": gap2,
+            "band_area_m_rad": gap2 * ds * dh,
+            "band_boxes_1d": gap1,
+            "band_length_m": gap1 * float(L.line_edges[1] - L.line_edges[0]),
+        }
+
+    # -- report
+    def to_dict(self) -> dict:
+        sc = self.scenario
+        cells = []
+        for (i, j), rep in sorted(self._cells.items()):
+            est, lo, hi = rep.unsafe_fraction
+            cells.append({
+                "i": i, "j": j, "status": rep.status, "reason": rep.reason,
+                "unsafe_fraction": {"estimate": est, "lower": lo, "upper": hi},
+                "samples": rep.samples,
+                "witness": rep.witness.to_dict() if rep.witness is not None else None,
+            })
+        borders = []
+        L, P = self._L, self._P
+        for bid in range(L.nb):
+            if not (P.S2o[bid].any() or P.S1o[bid].any()):
+                continue
+            t = BorderTube(L, P, bid)
+            borders.append(t.summary())
+        counts = {s: sum(1 for r in self._cells.values() if r.status == s) for s in ("safe", "unsafe", "undecided")}
+        return {
+            "schema": SCHEMA,
+            "scenario": {
+                "name": sc.name if hasattr(sc, "name") else None,
+                "sha256": self.stats.get("scenario_sha256"),
+                "nx": sc.nx, "ny": sc.ny, "cell_size": exact_text(Fraction(sc.d)), "turn_radius": exact_text(Fraction(sc.r)),
+                "tie": Tie(sc.tie).value, "outside": Outside(sc.outside).value,
+            },
+            "settings": asdict(self.settings),
+            "summary": {**counts, "free_cells": len(self._cells), "inductive_check": self.inductive},
+            "band": self.band(),
+            "statistics": {k: v for k, v in self.stats.items() if k not in ("seconds", "scenario_sha256")},
+            "cells": cells,
+            "borders": borders,
+            "measure_zero_policy": "grazes, vertex passages and flight along grid lines that the enclosures cannot decide are "
+                                   "counted as possibly unsafe in the outer sets and answered 'undecided' by classify",
+        }
+
+    def to_json(self, path, scenario_path=None) -> None:
+        """Write the report (schema ``vfexact.verify/1``, ``docs/report-schema.md``).
+
+        The same scenario and settings give a byte-identical file (no times,
+        no absolute paths).  ``scenario_path``, if given, adds the input
+        file's name and SHA-256.
+        """
+        doc = self.to_dict()
+        if scenario_path is not None:
+            data = Path(scenario_path).read_bytes()
+            doc["scenario"]["file"] = Path(scenario_path).name
+            doc["scenario"]["file_sha256"] = hashlib.sha256(data).hexdigest()
+        text = json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
+        Path(path).write_text(text, encoding="utf-8")
+
+
+class BorderTube:
+    """The certified enclosure of ``B_b`` on one directed border: outer and inner box sets.
+
+    ``outer2``/``inner2``: boolean ``(s_boxes, heading_boxes)`` arrays of the
+    2-D part; ``lines``: ``{exact heading (Fraction degrees): (outer, inner)}``
+    boolean arrays of ``line_boxes`` segments; ``s_edges``, ``heading_edges``
+    (radians), ``line_edges``: the box edges.
+    """
+
+    def __init__(self, L: _Layout, P: _Propagator, bid: int):
+        self.cell = L.T.cells[bid // 4]
+        self.side = SIDES[bid % 4]
+        self.s_edges = L.s_edges
+        self.heading_edges = L.h_edges[self.side]
+        self.line_edges = L.line_edges
+        self.outer2 = P.S2o[bid].copy()
+        self.inner2 = P.S2i[bid].copy()
+        self.lines = {h: (P.S1o[bid, n].copy(), P.S1i[bid, n].copy()) for n, h in enumerate(L.heads[bid])}
+
+    def is_empty(self) -> bool:
+        """True when the outer set is empty: no configuration on this border reaches the obstacle (proved)."""
+        return not (self.outer2.any() or any(o.any() for o, _ in self.lines.values()))
+
+    def area(self) -> tuple[float, float]:
+        """Certified enclosure (m·rad) of the 2-D measure of ``B_b``: [inner area, outer area]."""
+        ds = np.diff(self.s_edges)[:, None]
+        dh = np.diff(self.heading_edges)[None, :]
+        a = ds * dh
+        return float((a * self.inner2).sum()), float((a * self.outer2).sum())
+
+    def summary(self) -> dict:
+        ai, ao = self.area()
+        return {
+            "cell": list(self.cell), "side": self.side.value,
+            "area_inner": ai, "area_outer": ao,
+            "boxes_outer": int(self.outer2.sum()), "boxes_inner": int(self.inner2.sum()),
+            "lines": [
+                {"heading_deg": exact_text(h), "segments_outer": int(o.sum()), "segments_inner": int(i.sum())}
+                for h, (o, i) in self.lines.items()
+            ],
+        }
+
+    def polygons(self, which: str = "outer"):
+        """The 2-D part as a shapely (Multi)Polygon in (s, heading radians): union of the outer or inner boxes."""
+        from shapely.geometry import box as _box
+        from shapely.ops import unary_union
+
+        arr = self.outer2 if which == "outer" else self.inner2
+        se, he = self.s_edges, self.heading_edges
+        return unary_union([_box(se[a], he[b], se[a + 1], he[b + 1]) for a, b in zip(*np.nonzero(arr))])
+
+
+# -- the main job ---------------------------------------------------------------------------------
+
+
+def _backed_up(T: E.CellTable, k: int, side: Side, s: float, theta: float, exact: Fraction | None, eps: float):
+    """A point strictly inside cell ``k`` whose path reaches ``(side, s)`` with heading ``theta`` (candidate witness)."""
+    d = T.d_float
+    r = float(T.r_exact)
+    px, py = {Side.W: (0.0, s), Side.E: (d, s), Side.S: (s, 0.0), Side.N: (s, d)}[side]
+    tc = T.theta_c[k]
+    if exact is not None and (tc - exact) % 360 == 0:
+        return px - eps * math.cos(theta), py - eps * math.sin(theta), theta
+    e = (float(tc) * math.pi / 180 - theta + math.pi) % (2 * math.pi) - math.pi
+    if abs(abs(e) - math.pi) < 1e-9 or abs(e) < 1e-9:
+        return None
+    a = eps / r
+    if e > 0:  # turning left onto the border
+        cx, cy = px - r * math.sin(theta), py + r * math.cos(theta)
+        t0 = theta - a
+        return cx + r * math.sin(t0), cy - r * math.cos(t0), t0
+    cx, cy = px + r * math.sin(theta), py - r * math.cos(theta)
+    t0 = theta + a
+    return cx - r * math.sin(t0), cy + r * math.cos(t0), t0
+
+
+def _witness_candidates(L: _Layout, P: _Propagator, k: int, per_border: int = 6) -> list[tuple[float, float, float]]:
+    """Candidate witnesses (cell-local x, y, theta): backed up from inner boxes, and probes at obstacle sides and vertices."""
+    T, st = L.T, L.st
+    d = T.d_float
+    out = []
+    eps = min(d, float(T.r_exact)) / 256
+    for a, side in enumerate(SIDES):
+        tb = int(L.target_bid[k, a])
+        if tb >= 0:
+            tside = side.opposite
+            he = L.h_edges[tside]
+            boxes = np.argwhere(P.S2i[tb])
+            if len(boxes):
+                pick = boxes[np.linspace(0, len(boxes) - 1, min(per_border, len(boxes))).astype(int)]
+                for bk, bt in pick:
+                    s = (L.s_edges[bk] + L.s_edges[bk + 1]) / 2
+                    th = (he[bt] + he[bt + 1]) / 2
+                    p = _backed_up(T, k, side, s, th, None, eps)
+                    if p is not None:
+                        out.append(p)
+            for hidx, h in enumerate(L.heads[tb]):
+                segs = np.nonzero(P.S1i[tb, hidx])[0]
+                if len(segs):
+                    pick = segs[np.linspace(0, len(segs) - 1, min(per_border, len(segs))).astype(int)]
+                    for bk in pick:
+                        s = (L.line_edges[bk] + L.line_edges[bk + 1]) / 2
+                        p = _backed_up(T, k, side, s, float(h) * math.pi / 180, h, eps)
+                        if p is not None:
+                            out.append(p)
+        # straight at an obstacle side or vertex from just inside
+        out_dir = {Side.W: math.pi, Side.E: 0.0, Side.S: -math.pi / 2, Side.N: math.pi / 2}[side]
+        delta = d / 512
+        if L.target[k, a] == T_UNSAFE and tb < 0:
+            for f in (0.5, 0.25, 0.75):
+                px, py = {Side.W: (delta, f * d), Side.E: (d - delta, f * d), Side.S: (f * d, delta), Side.N: (f * d, d - delta)}[side]
+                for dt in (0.0, 0.3, -0.3):
+                    out.append((px, py, out_dir + dt))
+        for end in (0, 1):
+            if L.vertex[k, a, end]:
+                vx, vy = {Side.W: (0.0, end * d), Side.E: (d, end * d), Side.S: (end * d, 0.0), Side.N: (end * d, d)}[side]
+                px = vx + (delta if vx == 0 else -delta)
+                py = vy + (delta if vy == 0 else -delta)
+                out.append((px, py, math.atan2(vy - py, vx - px)))
+    return [p for p in out if 0 < p[0] < d and 0 < p[1] < d]
+
+
+def _border_point(i: int, j: int, side: Side, s: float, d: float) -> tuple[float, float]:
+    x0, y0 = i * d, j * d
+    return {Side.W: (x0, y0 + s), Side.E: (x0 + d, y0 + s), Side.S: (x0 + s, y0), Side.N: (x0 + s, y0 + d)}[side]
+
+
+def _spread(idx: np.ndarray, m: int) -> np.ndarray:
+    if len(idx) <= m:
+        return idx
+    return idx[np.linspace(0, len(idx) - 1, m).astype(int)]
+
+
+def _outer_backups(L: _Layout, P: _Propagator, k: int, per_border: int = 24):
+    """Interior points backed up from the centres of outer boxes on the borders leading out of cell ``k``."""
+    T = L.T
+    d = T.d_float
+    eps = min(d, float(T.r_exact)) / 256
+    out = []
+    for a, side in enumerate(SIDES):
+        tb = int(L.target_bid[k, a])
+        if tb < 0:
+            continue
+        he = L.h_edges[side.opposite]
+        for bk, bt in _spread(np.argwhere(P.S2o[tb] & ~P.S2i[tb]), per_border):
+            p = _backed_up(T, k, side, (L.s_edges[bk] + L.s_edges[bk + 1]) / 2, (he[bt] + he[bt + 1]) / 2, None, eps)
+            if p is not None and 0 < p[0] < d and 0 < p[1] < d:
+                out.append(p)
+    return out
+
+
+def _outer_border_configs(L: _Layout, P: _Propagator, bid: int, per_part: int = 24):
+    """(s, theta, hidx) at the centres of outer boxes and segments of directed border ``bid`` (into its cell)."""
+    side = SIDES[bid % 4]
+    he = L.h_edges[side]
+    out = []
+    for bk, bt in _spread(np.argwhere(P.S2o[bid]), per_part):
+        out.append((float((L.s_edges[bk] + L.s_edges[bk + 1]) / 2), float((he[bt] + he[bt + 1]) / 2), -1))
+    for h in range(len(L.heads[bid])):
+        for bk in _spread(np.nonzero(P.S1o[bid, h])[0], per_part):
+            out.append((float((L.line_edges[bk] + L.line_edges[bk + 1]) / 2), 0.0, h))
+    return out
+
+
+def _sha256_scenario(sc: Scenario) -> str:
+    return hashlib.sha256(sc.to_json().encode("utf-8")).hexdigest()
+
+
+def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None) -> VerifyResult:
+    """Compute the certified border sets of ``scenario`` and a verdict per free cell (module docstring).
+
+    ``progress``, if given, is called as ``progress(stage, done, total)``.
+    """
+    from .sim import Outcome, simulate
+
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"verify needs a Scenario (see vfexact.load_scenario), got {type(scenario).__name__}")
+    st = settings or VerifySettings()
+    if not isinstance(st, VerifySettings):
+        raise InputError(f"settings must be a VerifySettings, got {type(st).__name__}")
+    t0 = time.perf_counter()
+    L = _Layout(scenario, st)
+
+    def prog_prop(which, rounds, mapped, pending):
+        if progress:
+            progress(f"propagate ({which})", mapped, L.nc)
+
+    P = _Propagator(L, prog_prop)
+    seeds = {k for k in range(L.nc) if L.touches[k]}
+    P.run("outer", seeds)
+    P.run("inner", seeds)
+    inductive = P.check_inductive()
+    if not inductive:  # pragma: no cover - a failure of the construction, never of the input
+        raise AssertionError("the outer sets are not inductive; refusing to report")
+    t_prop = time.perf_counter() - t0
+    F = _Follower(P)
+    T = L.T
+    # status candidates per cell
+    maybe = np.zeros(L.nc, dtype=bool)
+    for k in range(L.nc):
+        if L.touches[k]:
+            maybe[k] = True
+            continue
+        for a in range(4):
+            tb = int(L.target_bid[k, a])
+            if tb >= 0 and (P.S2o[tb].any() or P.S1o[tb].any()):
+                maybe[k] = True
+    # uniform samples of the not-proved-safe cells
+    d = T.d_float
+    ns = st.samples_per_cell
+    sample_rows, sample_cell = [], []
+    for k in np.nonzero(maybe)[0]:
+        i, j = T.cells[k]
+        rng = np.random.default_rng([st.seed, i, j])
+        u = rng.random((ns, 3))
+        sample_rows.append(np.column_stack([(i + u[:, 0]) * d, (j + u[:, 1]) * d, u[:, 2] * 2 * math.pi - math.pi]))
+        sample_cell.append(np.full(ns, k))
+    pts = np.concatenate(sample_rows) if sample_rows else np.zeros((0, 3))
+    pcell = np.concatenate(sample_cell) if sample_cell else np.zeros(0, dtype=np.int64)
+    if progress:
+        progress("classify samples", 0, len(pts))
+    codes = F.classify(pts, st.max_crossings) if len(pts) else np.zeros(0, dtype=np.int64)
+    if progress:
+        progress("classify samples", len(pts), len(pts))
+    # witness candidates
+    wc_rows, wc_cell = [], []
+    for k in np.nonzero(maybe)[0]:
+        i, j = T.cells[k]
+        for (x, y, th) in _witness_candidates(L, P, int(k)):
+            wc_rows.append((i * d + x, j * d + y, th))
+            wc_cell.append(k)
+    wpts = np.asarray(wc_rows, dtype=float).reshape(-1, 3)
+    wcell = np.asarray(wc_cell, dtype=np.int64)
+    wcodes = F.classify(wpts, st.max_crossings) if len(wpts) else np.zeros(0, dtype=np.int64)
+    # witnesses: certified candidates, confirmed by the 50-digit simulator
+    n_confirm_fail = 0
+    witnesses: dict[int, Witness] = {}
+    unconfirmed: dict[int, Witness] = {}
+
+    def confirm(k, x, y, th, exact=None, on_border=None):
+        nonlocal n_confirm_fail
+        i, j = T.cells[k]
+        if exact is not None:
+            traj = simulate(scenario, x, y, theta_deg=exact, digits=50)
+        else:
+            traj = simulate(scenario, x, y, th, digits=50)
+        w = Witness((i, j), float(x), float(y), float(th), traj, traj.outcome is Outcome.OBSTACLE, exact, on_border)
+        if w.confirmed:
+            witnesses[k] = w
+        else:
+            n_confirm_fail += 1
+            unconfirmed.setdefault(k, w)
+        return w.confirmed
+
+    def take_interior(pts_, cell_, codes_, limit=4):
+        tried: dict[int, int] = {}
+        for (x, y, th), k in zip(pts_[codes_ == _UNSAFE], cell_[codes_ == _UNSAFE]):
+            k = int(k)
+            if k in witnesses or tried.get(k, 0) >= limit:
+                continue
+            tried[k] = tried.get(k, 0) + 1
+            confirm(k, x, y, th)
+
+    take_interior(wpts, wcell, wcodes)
+    take_interior(pts, pcell, codes)
+    # stage 2: outer boxes of the cell's exits (backed up inside) and of its entries (border configurations)
+    need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
+    if need:
+        rows2, cell2 = [], []
+        b_bid, b_s, b_th, b_h, b_cell = [], [], [], [], []
+        for k in need:
+            i, j = T.cells[k]
+            for p in _outer_backups(L, P, k):
+                rows2.append((i * d + p[0], j * d + p[1], p[2]))
+                cell2.append(k)
+            for a in range(4):
+                bid = 4 * k + a
+                for s, th, h in _outer_border_configs(L, P, bid):
+                    b_bid.append(bid), b_s.append(s), b_th.append(th), b_h.append(h), b_cell.append(k)
+        p2 = np.asarray(rows2, dtype=float).reshape(-1, 3)
+        c2 = np.asarray(cell2, dtype=np.int64)
+        if len(p2):
+            take_interior(p2, c2, F.classify(p2, st.max_crossings))
+        if b_bid:
+            bc = F.classify_border(b_bid, b_s, b_th, b_h, st.max_crossings)
+            tried: dict[int, int] = {}
+            for m in np.nonzero(bc == _UNSAFE)[0]:
+                k = b_cell[m]
+                if k in witnesses or tried.get(k, 0) >= 4:
+                    continue
+                tried[k] = tried.get(k, 0) + 1
+                side = SIDES[b_bid[m] % 4]
+                i, j = T.cells[k]
+                x, y = _border_point(i, j, side, b_s[m], d)
+                h = b_h[m]
+                exact = L.heads[b_bid[m]][h] if h >= 0 else None
+                th = float(exact) * math.pi / 180 if exact is not None else b_th[m]
+                confirm(k, x, y, th, exact, side.value)
+    # stage 3: more uniform samples where no witness is known yet
+    need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
+    if need and st.samples_per_cell:
+        extra, ecell = [], []
+        for k in need:
+            i, j = T.cells[k]
+            rng = np.random.default_rng([st.seed, i, j, 1])
+            u = rng.random((max(4096, 16 * ns), 3))
+            extra.append(np.column_stack([(i + u[:, 0]) * d, (j + u[:, 1]) * d, u[:, 2] * 2 * math.pi - math.pi]))
+            ecell.append(np.full(len(u), k))
+        ep = np.concatenate(extra)
+        ec = np.concatenate(ecell)
+        take_interior(ep, ec, F.classify(ep, st.max_crossings))
+    cells: dict[tuple[int, int], CellReport] = {}
+    for k, (i, j) in enumerate(T.cells):
+        if not maybe[k]:
+            cells[(i, j)] = CellReport((i, j), "safe", "the outer set is empty on every border leading out of the cell",
+                                       (0.0, 0.0, 0.0), {"n": 0, "unsafe": 0, "undecided": 0})
+            continue
+        sel = pcell == k
+        cu = int((codes[sel] == _UNSAFE).sum())
+        cd = int((codes[sel] == _UNDECIDED).sum())
+        lo = clopper_pearson(cu, ns, st.confidence)[0]
+        hi = clopper_pearson(cu + cd, ns, st.confidence)[1]
+        frac = (cu / ns if ns else float("nan"), lo, hi)
+        samples = {"n": ns, "unsafe": cu, "undecided": cd}
+        wit = witnesses.get(k)
+        if wit is not None:
+            status, reason = "unsafe", "a configuration in the cell is proved to reach the obstacle"
+        else:
+            wit = unconfirmed.get(k)
+            status = "undecided"
+            reason = ("the outer set meets a border leading out of the cell, and no witness was found"
+                      if wit is None else "a certified witness was not confirmed by the 50-digit simulator")
+        cells[(i, j)] = CellReport((i, j), status, reason, frac, samples, wit)
+    stats = dict(P.stats)
+    stats.update({
+        "free_cells": L.nc,
+        "directed_borders": L.nb,
+        "cells_mapped": len(P.edges) // 4,
+        "boxes_outer": int(P.S2o.sum()), "boxes_inner": int(P.S2i.sum()),
+        "segments_outer": int(P.S1o.sum()), "segments_inner": int(P.S1i.sum()),
+        "samples_classified": int(len(pts)), "samples_undecided": int((codes == _UNDECIDED).sum()),
+        "witness_candidates": int(len(wpts)), "witness_rechecks_failed": n_confirm_fail,
+        "seconds_propagation": None,
+        "scenario_sha256": _sha256_scenario(scenario),
+    })
+    stats.pop("seconds_propagation")
+    res = VerifyResult(scenario, st, L, P, cells, stats, inductive)
+    res.seconds = {"propagation": t_prop, "total": time.perf_counter() - t0}
+    return res

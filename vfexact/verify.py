@@ -609,6 +609,8 @@ class _Propagator:
 # -- following configurations (classify) ---------------------------------------------------------
 
 _UNSAFE, _SAFE, _UNDECIDED = 0, 1, 2
+#: open continuations followed per configuration before the rest count as undecided
+MAX_BRANCHES = 64
 VERDICTS = ("unsafe", "safe", "undecided")
 
 
@@ -620,9 +622,11 @@ class _Tree:
         self.kind = [0] * n  # 0 leaf, 1 and, 2 or
         self.children: list[list[int] | None] = [None] * n
         self.value = [-1] * n
+        self.root = list(range(n))
 
     def split(self, node: int, kind: int, m: int) -> list[int]:
         base = len(self.kind)
+        self.root.extend([self.root[node]] * m)
         self.kind.extend([0] * m)
         self.children.extend([None] * m)
         self.value.extend([-1] * m)
@@ -881,6 +885,14 @@ class _Follower:
                     code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads)
                     nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
+            if len(br):
+                # ties under "both" may double the branches of one configuration at every crossing:
+                # beyond MAX_BRANCHES a configuration's open branches stay undecided
+                roots = np.asarray(tree.root, dtype=np.int64)[br.node]
+                count = np.bincount(roots)
+                over = count[roots] > MAX_BRANCHES
+                if over.any():
+                    br = br.take(np.nonzero(~over)[0])
 
     def classify_border(self, bids, s, theta, hidx, max_crossings: int) -> np.ndarray:
         """Verdict codes of border configurations: directed border ``bids``, position ``s`` (float, exact),

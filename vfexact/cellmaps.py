@@ -394,33 +394,7 @@ class CellMap:
 
     def _arc_conditions(self, ops: Ops, side: Side, turn: str, s, th):
         """Condition, per actual exit side (and ``'T'``: turn completes first), that it is the first event."""
-        case = _case(side, turn)
-        K = _k.KERNELS[case]
-        args = self._params(ops, side, turn) + (s, th)
-        exists: dict[str, Any] = {}
-        turned: dict[str, Any] = {}
-        for X in _CANONICAL_EVENTS:
-            A = _k.EVENT_SIDES[case][X]
-            cond = None
-            if A in K["exists"]:
-                for atom in K["exists"][A](ops, *args):
-                    c = ops.ge0(atom)
-                    cond = c if cond is None else cond & c
-            exists[A] = cond  # None: always exists
-            turned[A] = K["turned"][A](ops, *args)
-        exists["T"] = None
-        turned["T"] = K["turned"]["T"](ops, *args)
-        first = {}
-        for A in turned:
-            cond = exists[A]
-            for B in turned:
-                if B == A:
-                    continue
-                earlier = ops.lt(turned[A], turned[B])
-                c = earlier if exists[B] is None else (~exists[B]) | earlier
-                cond = c if cond is None else cond & c
-            first[A] = cond
-        return first
+        return first_events(ops, _case(side, turn), self._params(ops, side, turn) + (s, th))
 
     def _ray_conditions(self, ops: Ops, x, y, exclude: Side | None = None):
         """Condition per side that the ray from (x, y) with heading theta_c leaves through it first."""
@@ -694,6 +668,39 @@ class CellMap:
 
             out.append((lam_c, f"straight part through the corner ({cx}d, {cy}d)"))
         return out
+
+
+def first_events(ops: Ops, case: str, args: tuple):
+    """Condition per actual exit side letter (and ``'T'``: the turn completes first) that it is the
+    first event of the turn of ``case`` (e.g. ``'SL'``), for kernel arguments ``args = (d, r, tc, s, th)``.
+
+    Shared by :class:`CellMap` and the batched engine (:mod:`vfexact.engine`), whose ``tc`` is per row.
+    """
+    K = _k.KERNELS[case]
+    exists: dict[str, Any] = {}
+    turned: dict[str, Any] = {}
+    for X in _CANONICAL_EVENTS:
+        A = _k.EVENT_SIDES[case][X]
+        cond = None
+        if A in K["exists"]:
+            for atom in K["exists"][A](ops, *args):
+                c = ops.ge0(atom)
+                cond = c if cond is None else cond & c
+        exists[A] = cond  # None: always exists
+        turned[A] = K["turned"][A](ops, *args)
+    exists["T"] = None
+    turned["T"] = K["turned"]["T"](ops, *args)
+    first = {}
+    for A in turned:
+        cond = exists[A]
+        for B in turned:
+            if B == A:
+                continue
+            earlier = ops.lt(turned[A], turned[B])
+            c = earlier if exists[B] is None else (~exists[B]) | earlier
+            cond = c if cond is None else cond & c
+        first[A] = cond
+    return first
 
 
 def _corners_of(side: Side):

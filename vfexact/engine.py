@@ -40,7 +40,7 @@ import numpy as np
 
 from ._generated import kernels as _k
 from .arith.vecint import VECINT, TriArray
-from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg
+from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg, first_events
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Scenario, Tie
 
@@ -48,7 +48,6 @@ __all__ = ["SIDES", "SIDE_INDEX", "CellTable", "Candidates", "border_candidates"
 
 SIDES = (Side.W, Side.S, Side.E, Side.N)
 SIDE_INDEX = {s: k for k, s in enumerate(SIDES)}
-_CANONICAL_EVENTS = ("E", "N", "S", "W")
 #: turn codes of a candidate
 TURN_L, TURN_R, TURN_S = 0, 1, 2
 #: kinds of a candidate
@@ -243,34 +242,8 @@ def _turn_conditions(T: CellTable, side: Side, k, th):
 
 def _arc_first(T: CellTable, side: Side, turn: str, k, s, th):
     """Condition per exit side letter (and 'T': the turn completes first) that it is the first event."""
-    ops = T.ops
-    case = side.value + turn
-    K = _k.KERNELS[case]
     args = (T.d, T.r, _take(T.tc_rep[side, turn], k), s, th)
-    exists: dict[str, object] = {}
-    turned: dict[str, object] = {}
-    for X in _CANONICAL_EVENTS:
-        A = _k.EVENT_SIDES[case][X]
-        cond = None
-        if A in K["exists"]:
-            for atom in K["exists"][A](ops, *args):
-                c = ops.ge0(atom)
-                cond = c if cond is None else cond & c
-        exists[A] = cond
-        turned[A] = K["turned"][A](ops, *args)
-    exists["T"] = None
-    turned["T"] = K["turned"]["T"](ops, *args)
-    first = {}
-    for A in turned:
-        cond = exists[A]
-        for B in turned:
-            if B == A:
-                continue
-            earlier = ops.lt(turned[A], turned[B])
-            c = earlier if exists[B] is None else (~exists[B]) | earlier
-            cond = c if cond is None else cond & c
-        first[A] = cond
-    return first, args
+    return first_events(T.ops, side.value + turn, args), args
 
 
 def _ray_first(T: CellTable, k, x, y, exclude: int | None = None):
@@ -334,15 +307,21 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base) -> 
             out.append(_make(rows[idx], code, KIND_C, SIDE_INDEX[Side(A)], base, s1, h1))
             continue
         x, y = K["turn_end"](T.ops, *sub)
-        kk = k[idx]
-        rfirst, tc = _ray_first(T, kk, x, y)
-        for b, rc in rfirst.items():
-            m2 = rc.maybe
-            if not m2.any():
-                continue
-            i2 = np.nonzero(m2)[0]
-            s1 = _ray_exit(T, b, tc[i2], x[i2], y[i2])
-            out.append(_make(rows[idx][i2], code, KIND_CS, b, base[i2] & rc.yes[i2], s1))
+        out += _after_turn(T, rows[idx], code, k[idx], x, y, base)
+    return out
+
+
+def _after_turn(T: CellTable, rows, code, k, x, y, base) -> list[Candidates]:
+    """CS candidates of rows whose turn completed at ``(x, y)``: the straight part with the cell's command."""
+    out = []
+    rfirst, tc = _ray_first(T, k, x, y)
+    for b, rc in rfirst.items():
+        m2 = rc.maybe
+        if not m2.any():
+            continue
+        i2 = np.nonzero(m2)[0]
+        s1 = _ray_exit(T, b, tc[i2], x[i2], y[i2])
+        out.append(_make(rows[i2], code, KIND_CS, b, base[i2] & rc.yes[i2], s1))
     return out
 
 
@@ -585,13 +564,5 @@ def _interior_turn(T: CellTable, code, sigma, rows, k, x, y, th, e):
         psi = th[sel] + phi_t[sel] * sigma
         xt = cx[sel] + r * ops.sin(psi) * sigma
         yt = cy[sel] - r * ops.cos(psi) * sigma
-        kk = k[sel]
-        rfirst, tc = _ray_first(T, kk, xt, yt)
-        for b, rc in rfirst.items():
-            m2 = rc.maybe
-            if not m2.any():
-                continue
-            i2 = np.nonzero(m2)[0]
-            s1 = _ray_exit(T, b, tc[i2], xt[i2], yt[i2])
-            out.append(_make(rows[sel][i2], code, KIND_CS, b, rc.yes[i2], s1))
+        out += _after_turn(T, rows[sel], code, k[sel], xt, yt, np.ones(len(sel), dtype=bool))
     return out, und

@@ -309,6 +309,20 @@ class _Edges:
     or_box: np.ndarray  # per box of the source border: tie under "both" on an exact line
 
 
+def _into_range(lo: np.ndarray, hi: np.ndarray, base: float):
+    """Shift heading enclosures (radians) by whole turns so that their midpoints lie in [base, base + 2 pi).
+
+    The shift is a float multiple of 2 pi applied to both ends alike, so a
+    true heading inside the enclosure stays inside it up to that rounding;
+    the caller's box ranges are closed and grid-aligned, and unbounded
+    enclosures are left as they are.
+    """
+    mid = (lo + hi) / 2
+    ok = np.isfinite(mid)
+    shift = np.where(ok, np.floor((np.where(ok, mid, base) - base) / (2 * np.pi)), 0) * 2 * np.pi
+    return lo - shift, hi - shift
+
+
 def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
     """Boxes [edges[k], edges[k+1]] meeting [lo, hi] (closed), clipped to the grid."""
     n = len(edges) - 1
@@ -336,7 +350,6 @@ class _Propagator:
         todo = [k for k in cells if 4 * k not in self.edges]
         if not todo:
             return
-        L, st = self.L, self.L.st
         for a, side in enumerate(SIDES):
             bids = [4 * k + a for k in todo]
             self._compute(side, bids)
@@ -457,11 +470,7 @@ class _Propagator:
                 tside = SIDES[aa].opposite
                 he = L.h_edges[tside]
                 lo_r, hi_r = he[0], he[-1]
-                # bring the enclosure into the side's range by whole turns where it lies outside
-                mid = (hl[sub] + hh[sub]) / 2
-                shift = np.where(np.isfinite(mid), np.floor((mid - lo_r) / (2 * np.pi)), 0) * 2 * np.pi
-                hl[sub] -= shift
-                hh[sub] -= shift
+                hl[sub], hh[sub] = _into_range(hl[sub], hh[sub], lo_r)
                 t0[idx[sub]], t1[idx[sub]] = _index_range(he, hl[sub], hh[sub])
                 full = bad[sub] | (hh[sub] < lo_r) | (hl[sub] > hi_r)
                 t0[idx[sub][full]] = 0
@@ -478,7 +487,6 @@ class _Propagator:
             "hidx": hidx, "k0": k0, "k1": k1, "t0": t0, "t1": t1,
         }
         # possible touch of an obstacle vertex at an end of the exit side
-        d = L.s_edges[-1]
         v0 = L.vertex[k, a, 0] & (c.s_lo <= 0)
         v1 = L.vertex[k, a, 1] & (c.s_hi >= L.T.d_float)
         vm = np.nonzero((v0 | v1 | (unknown & (L.vertex[k, a].any(axis=1)))) & (code != T_UNSAFE))[0]
@@ -795,13 +803,8 @@ class _Follower:
             sub = np.nonzero((a == aa) & (hidx < 0) & (code == 3))[0]
             if not len(sub):
                 continue
-            lo_r = L.h_edges[SIDES[aa].opposite][0]
-            mid = (h_lo[sub] + h_hi[sub]) / 2
-            bad = ~np.isfinite(mid)
-            code[sub[bad]] = _UNDECIDED
-            shift = np.where(bad, 0, np.floor((np.where(bad, 0, mid) - lo_r) / (2 * np.pi))) * 2 * np.pi
-            h_lo[sub] -= shift
-            h_hi[sub] -= shift
+            code[sub[~np.isfinite(h_lo[sub] + h_hi[sub])]] = _UNDECIDED
+            h_lo[sub], h_hi[sub] = _into_range(h_lo[sub], h_hi[sub], L.h_edges[SIDES[aa].opposite][0])
         return code, nb, hidx, h_lo, h_hi
 
     def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray):
@@ -952,7 +955,7 @@ class _Follower:
             # on one border line: the cell the motion goes into (MODEL decision 3)
             c, s_ = math.cos(th), math.sin(th)
             if on_x:
-                comp, side_into_east, s_val = c, Side.W, fy - j * d
+                comp, s_val = c, fy - j * d
                 into = (i, j) if comp > 0 else (i - 1, j)
                 side = Side.W if comp > 0 else Side.E
             else:
@@ -994,7 +997,6 @@ class _Follower:
             if T.tie is Tie.BOTH:
                 or_rows = np.array([float(t) == 0.0 and T.turns_exact(int(kk), Fraction(0)) == (E.TURN_L, E.TURN_R)
                                     for kk, t in zip(k, interior["th"])], dtype=bool)
-            keep = ~und
             starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows) if len(cands) else _Branches.make([]))
             # rows without candidates that were not undecided cannot occur; _expand marks them undecided
         if border["node"]:
@@ -1561,10 +1563,8 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         "segments_outer": int(P.S1o.sum()), "segments_inner": int(P.S1i.sum()),
         "samples_classified": int(len(pts)), "samples_undecided": int((codes == _UNDECIDED).sum()),
         "witness_candidates": int(len(wpts)), "witness_rechecks_failed": n_confirm_fail,
-        "seconds_propagation": None,
         "scenario_sha256": _sha256_scenario(scenario),
     })
-    stats.pop("seconds_propagation")
     res = VerifyResult(scenario, st, L, P, cells, stats, inductive)
     res.seconds = {"propagation": t_prop, "total": time.perf_counter() - t0}
     return res

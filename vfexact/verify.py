@@ -312,15 +312,20 @@ class _Edges:
 def _into_range(lo: np.ndarray, hi: np.ndarray, base: float):
     """Shift heading enclosures (radians) by whole turns so that their midpoints lie in [base, base + 2 pi).
 
-    The shift is a float multiple of 2 pi applied to both ends alike, so a
-    true heading inside the enclosure stays inside it up to that rounding;
-    the caller's box ranges are closed and grid-aligned, and unbounded
+    The shift ``k * 2 pi`` is formed in floats, so where ``k != 0`` the ends
+    are moved outward by a margin that covers the error of ``fl(2 pi) * k``
+    and of the subtraction (``|shift| * 2**-48`` plus two ulps); where no
+    shift is needed the enclosure is returned unchanged.  Unbounded
     enclosures are left as they are.
     """
     mid = (lo + hi) / 2
     ok = np.isfinite(mid)
     shift = np.where(ok, np.floor((np.where(ok, mid, base) - base) / (2 * np.pi)), 0) * 2 * np.pi
-    return lo - shift, hi - shift
+    moved = shift != 0
+    pad = np.where(moved, np.abs(shift) * 2.0**-48, 0.0)
+    new_lo = np.where(moved, np.nextafter(np.nextafter(lo - shift - pad, -np.inf), -np.inf), lo)
+    new_hi = np.where(moved, np.nextafter(np.nextafter(hi - shift + pad, np.inf), np.inf), hi)
+    return new_lo, new_hi
 
 
 def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
@@ -970,7 +975,7 @@ class _Follower:
                 continue
             lo, _ = HEADING_RANGE_DEG[side]
             base = lo * math.pi / 180
-            thn = th - math.floor((th - base) / (2 * math.pi)) * 2 * math.pi
+            (h_lo_,), (h_hi_,) = _into_range(np.array([th]), np.array([th]), base)
             sv = float(s_val)
             border["node"].append(r)
             border["bid"].append(4 * T.index[into] + SIDE_INDEX[side])
@@ -978,9 +983,8 @@ class _Follower:
             s_hi_ = sv if Fraction(sv) == s_val else np.nextafter(sv, np.inf)
             border["s_lo"].append(s_lo_)
             border["s_hi"].append(s_hi_)
-            # the heading shift by whole turns is rounded: enclose it
-            border["h_lo"].append(np.nextafter(np.nextafter(thn, -np.inf), -np.inf))
-            border["h_hi"].append(np.nextafter(np.nextafter(thn, np.inf), np.inf))
+            border["h_lo"].append(h_lo_)
+            border["h_hi"].append(h_hi_)
             border["hidx"].append(-1)
         starts = []
         if interior["row"]:

@@ -144,6 +144,16 @@ def _case_items(case):
                           f"branch point of the family at parameter {par}.", ("phi", A, name, "param"), 2))
     items.append((f"{n}_turned_T", SIG, [case.turned("T")], "Angle turned (rad) when the turn completes.",
                   ("turned", "T")))
+    # gaps between two events' turned angles, as one expression each: the common ``-th`` cancels, so
+    # an interval evaluation over a box does not lose the dependency between the two (a turn that
+    # completes before its circle returns to the entry side is then decided on the whole box)
+    events = [(case.side_of(X), X) for X in sorted(model.EVENTS)] + [("T", "T")]
+    events.sort()
+    for ia, (A, X) in enumerate(events):
+        for B, Y in events[ia + 1:]:
+            items.append((f"{n}_gap_{A}_{B}", SIG, [case.turned(Y) - case.turned(X)],
+                          f"Turned angle at {B} minus turned angle at {A} (rad): > 0 iff {A} comes first.",
+                          ("gap", A, B)))
     items.append((f"{n}_turn_end", SIG, case.turn_end(),
                   "Cell-local (x, y) where the turn completes (heading tc).", ("turn_end",)))
     items.append((f"{n}_level", SIG, [case.level()],

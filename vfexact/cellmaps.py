@@ -678,7 +678,6 @@ def first_events(ops: Ops, case: str, args: tuple):
     """
     K = _k.KERNELS[case]
     exists: dict[str, Any] = {}
-    turned: dict[str, Any] = {}
     for X in _CANONICAL_EVENTS:
         A = _k.EVENT_SIDES[case][X]
         cond = None
@@ -687,16 +686,25 @@ def first_events(ops: Ops, case: str, args: tuple):
                 c = ops.ge0(atom)
                 cond = c if cond is None else cond & c
         exists[A] = cond  # None: always exists
-        turned[A] = K["turned"][A](ops, *args)
     exists["T"] = None
-    turned["T"] = K["turned"]["T"](ops, *args)
+    events = sorted(exists)
+    # "A before B" from the generated gap turned[B] - turned[A], one expression in which the common
+    # heading term cancels: on a box the two angles are then compared without losing their dependency
+    gaps = K["gap"]
+    gap_pos: dict[tuple[str, str], Any] = {}
+    for A in events:
+        for B in events:
+            if A < B:
+                g = gaps[A][B](ops, *args)
+                gap_pos[(A, B)] = ops.gt0(g)
+                gap_pos[(B, A)] = ~ops.ge0(g)
     first = {}
-    for A in turned:
+    for A in events:
         cond = exists[A]
-        for B in turned:
+        for B in events:
             if B == A:
                 continue
-            earlier = ops.lt(turned[A], turned[B])
+            earlier = gap_pos[(A, B)]
             c = earlier if exists[B] is None else (~exists[B]) | earlier
             cond = c if cond is None else cond & c
         first[A] = cond

@@ -1021,6 +1021,60 @@ def WL_turned_T(ops, d, r, tc, s, th):
     return tc - th
 
 
+def WL_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return ops.pi - ops.acos(-ops.sin(th) - x0*d) + ops.asin(x0*(d - s - r*ops.cos(th)))
+
+
+def WL_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.acos(-ops.sin(th) - x0*d) + ops.asin(x0*(s + r*ops.cos(th)))
+
+
+def WL_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return tc + ops.pi/2 - ops.acos(-ops.sin(th) - d/r)
+
+
+def WL_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    return -th - ops.acos(-ops.sin(th) - d/r) + 3*ops.pi/2
+
+
+def WL_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    x1 = s + r*ops.cos(th)
+    return -ops.pi - ops.asin(x0*(d - x1)) + ops.asin(x0*x1)
+
+
+def WL_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return tc - ops.asin((d - s - r*ops.cos(th))/r) - ops.pi/2
+
+
+def WL_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi/2 - th - ops.asin((d - s - r*ops.cos(th))/r)
+
+
+def WL_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return tc + ops.pi/2 - ops.asin((s + r*ops.cos(th))/r)
+
+
+def WL_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    return -th - ops.asin((s + r*ops.cos(th))/r) + 3*ops.pi/2
+
+
+def WL_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return ops.pi - tc - th
+
+
 def WL_turn_end(ops, d, r, tc, s, th):
     """Cell-local (x, y) where the turn completes (heading tc)."""
     return (r*ops.sin(tc) - r*ops.sin(th), s + r*ops.cos(th) - r*ops.cos(tc))
@@ -2415,6 +2469,60 @@ def WR_turned_T(ops, d, r, tc, s, th):
     return th - tc
 
 
+def WR_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.acos(-x0*d + ops.sin(th)) + ops.asin(x0*(d - s + r*ops.cos(th)))
+
+
+def WR_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return ops.pi - ops.acos(-x0*d + ops.sin(th)) + ops.asin(x0*(s - r*ops.cos(th)))
+
+
+def WR_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return ops.pi/2 - tc - ops.acos(-d/r + ops.sin(th))
+
+
+def WR_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - ops.acos(-d/r + ops.sin(th)) + 3*ops.pi/2
+
+
+def WR_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    x1 = -s + r*ops.cos(th)
+    return ops.pi - ops.asin(x0*x1) - ops.asin(x0*(x1 + d))
+
+
+def WR_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi/2 - tc - ops.asin((d - s + r*ops.cos(th))/r)
+
+
+def WR_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    return th - ops.asin((d - s + r*ops.cos(th))/r) + 3*ops.pi/2
+
+
+def WR_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return -tc - ops.asin((s - r*ops.cos(th))/r) - ops.pi/2
+
+
+def WR_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    return th + ops.pi/2 - ops.asin((s - r*ops.cos(th))/r)
+
+
+def WR_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return ops.pi + tc + th
+
+
 def WR_turn_end(ops, d, r, tc, s, th):
     """Cell-local (x, y) where the turn completes (heading tc)."""
     return (r*ops.sin(th) - r*ops.sin(tc), s + r*ops.cos(tc) - r*ops.cos(th))
@@ -3786,6 +3894,60 @@ def SL_phi_turn_on_W_W_param(ops, d, r, tc, s):
 def SL_turned_T(ops, d, r, tc, s, th):
     """Angle turned (rad) when the turn completes."""
     return tc - th
+
+
+def SL_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.asin(x0*(d - s + r*ops.sin(th))) + ops.acos(-x0*d + ops.cos(th))
+
+
+def SL_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    return -th - ops.asin((d - s + r*ops.sin(th))/r) + 2*ops.pi
+
+
+def SL_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return tc - ops.asin((d - s + r*ops.sin(th))/r)
+
+
+def SL_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    x1 = -s + r*ops.sin(th)
+    return ops.pi - ops.asin(x0*x1) - ops.asin(x0*(x1 + d))
+
+
+def SL_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    return -th - ops.acos(-d/r + ops.cos(th)) + 2*ops.pi
+
+
+def SL_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return tc - ops.acos(-d/r + ops.cos(th))
+
+
+def SL_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    return ops.pi - ops.acos(-x0*d + ops.cos(th)) + ops.asin(x0*(s - r*ops.sin(th)))
+
+
+def SL_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return tc + th - 2*ops.pi
+
+
+def SL_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    return th - ops.pi + ops.asin((s - r*ops.sin(th))/r)
+
+
+def SL_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return ops.pi - tc + ops.asin((s - r*ops.sin(th))/r)
 
 
 def SL_turn_end(ops, d, r, tc, s, th):
@@ -5175,6 +5337,60 @@ def SR_phi_turn_on_W_E_param(ops, d, r, tc, s):
 def SR_turned_T(ops, d, r, tc, s, th):
     """Angle turned (rad) when the turn completes."""
     return th - tc
+
+
+def SR_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.pi - ops.asin(x0*(d - s - r*ops.sin(th))) + ops.acos(-ops.cos(th) - x0*d)
+
+
+def SR_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - ops.asin((d - s - r*ops.sin(th))/r)
+
+
+def SR_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return -tc - ops.asin((d - s - r*ops.sin(th))/r)
+
+
+def SR_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    x1 = s + r*ops.sin(th)
+    return -ops.pi - ops.asin(x0*(d - x1)) + ops.asin(x0*x1)
+
+
+def SR_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi + th - ops.acos(-ops.cos(th) - d/r)
+
+
+def SR_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi - tc - ops.acos(-ops.cos(th) - d/r)
+
+
+def SR_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    return -ops.acos(-ops.cos(th) - x0*d) + ops.asin(x0*(s + r*ops.sin(th)))
+
+
+def SR_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return -tc - th
+
+
+def SR_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    return -ops.pi - th + ops.asin((s + r*ops.sin(th))/r)
+
+
+def SR_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return tc - ops.pi + ops.asin((s + r*ops.sin(th))/r)
 
 
 def SR_turn_end(ops, d, r, tc, s, th):
@@ -6578,6 +6794,60 @@ def EL_turned_T(ops, d, r, tc, s, th):
     return tc - th
 
 
+def EL_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - 5*ops.pi/2 + ops.asin((d - s - r*ops.cos(th))/r)
+
+
+def EL_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - 3*ops.pi/2 + ops.asin((s + r*ops.cos(th))/r)
+
+
+def EL_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return tc + th - 3*ops.pi
+
+
+def EL_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - 5*ops.pi/2 + ops.acos(-d/r + ops.sin(th))
+
+
+def EL_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    x1 = s + r*ops.cos(th)
+    return ops.pi - ops.asin(x0*(d - x1)) + ops.asin(x0*x1)
+
+
+def EL_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return tc - ops.asin((d - s - r*ops.cos(th))/r) - ops.pi/2
+
+
+def EL_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    return -ops.asin(x0*(d - s - r*ops.cos(th))) + ops.acos(-x0*d + ops.sin(th))
+
+
+def EL_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return tc - ops.asin((s + r*ops.cos(th))/r) - 3*ops.pi/2
+
+
+def EL_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    x0 = (1/(r))
+    return -ops.pi - ops.asin(x0*(s + r*ops.cos(th))) + ops.acos(-x0*d + ops.sin(th))
+
+
+def EL_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return ops.pi/2 - tc + ops.acos(-d/r + ops.sin(th))
+
+
 def EL_turn_end(ops, d, r, tc, s, th):
     """Cell-local (x, y) where the turn completes (heading tc)."""
     return (d + r*ops.sin(tc) - r*ops.sin(th), s + r*ops.cos(th) - r*ops.cos(tc))
@@ -7977,6 +8247,60 @@ def ER_phi_turn_on_W_N_param(ops, d, r, tc, s):
 def ER_turned_T(ops, d, r, tc, s, th):
     """Angle turned (rad) when the turn completes."""
     return th - tc
+
+
+def ER_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    return ops.pi/2 - th + ops.asin((d - s + r*ops.cos(th))/r)
+
+
+def ER_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    return -th - ops.pi/2 + ops.asin((s - r*ops.cos(th))/r)
+
+
+def ER_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return ops.pi - tc - th
+
+
+def ER_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    return -th - ops.pi/2 + ops.acos(-ops.sin(th) - d/r)
+
+
+def ER_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    x1 = -s + r*ops.cos(th)
+    return -ops.pi - ops.asin(x0*x1) - ops.asin(x0*(x1 + d))
+
+
+def ER_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi/2 - tc - ops.asin((d - s + r*ops.cos(th))/r)
+
+
+def ER_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    x0 = (1/(r))
+    return -ops.pi - ops.asin(x0*(d - s + r*ops.cos(th))) + ops.acos(-ops.sin(th) - x0*d)
+
+
+def ER_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return -tc - ops.asin((s - r*ops.cos(th))/r) + 3*ops.pi/2
+
+
+def ER_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    x0 = (1/(r))
+    return -ops.asin(x0*(s - r*ops.cos(th))) + ops.acos(-ops.sin(th) - x0*d)
+
+
+def ER_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return tc - 3*ops.pi/2 + ops.acos(-ops.sin(th) - d/r)
 
 
 def ER_turn_end(ops, d, r, tc, s, th):
@@ -9391,6 +9715,60 @@ def NL_turned_T(ops, d, r, tc, s, th):
     return tc - th
 
 
+def NL_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    return -th - ops.asin((d - s + r*ops.sin(th))/r) + 2*ops.pi
+
+
+def NL_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.pi - ops.asin(x0*(d - s + r*ops.sin(th))) + ops.acos(-ops.cos(th) - x0*d)
+
+
+def NL_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return tc - ops.asin((d - s + r*ops.sin(th))/r) - 2*ops.pi
+
+
+def NL_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    x1 = -s + r*ops.sin(th)
+    return -ops.pi - ops.asin(x0*x1) - ops.asin(x0*(x1 + d))
+
+
+def NL_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    return th - 3*ops.pi + ops.acos(-ops.cos(th) - d/r)
+
+
+def NL_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return tc + th - 4*ops.pi
+
+
+def NL_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    return th - 3*ops.pi + ops.asin((s - r*ops.sin(th))/r)
+
+
+def NL_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return tc - ops.pi - ops.acos(-ops.cos(th) - d/r)
+
+
+def NL_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    x0 = (1/(r))
+    return -ops.acos(-ops.cos(th) - x0*d) + ops.asin(x0*(s - r*ops.sin(th)))
+
+
+def NL_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return ops.pi - tc + ops.asin((s - r*ops.sin(th))/r)
+
+
 def NL_turn_end(ops, d, r, tc, s, th):
     """Cell-local (x, y) where the turn completes (heading tc)."""
     return (s + r*ops.sin(tc) - r*ops.sin(th), d + r*ops.cos(th) - r*ops.cos(tc))
@@ -10797,6 +11175,60 @@ def NR_turned_T(ops, d, r, tc, s, th):
     return th - tc
 
 
+def NR_gap_E_N(ops, d, r, tc, s, th):
+    """Turned angle at N minus turned angle at E (rad): > 0 iff E comes first."""
+    return th - ops.asin((d - s - r*ops.sin(th))/r)
+
+
+def NR_gap_E_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    return -ops.asin(x0*(d - s - r*ops.sin(th))) + ops.acos(-x0*d + ops.cos(th))
+
+
+def NR_gap_E_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at E (rad): > 0 iff E comes first."""
+    return -tc - ops.asin((d - s - r*ops.sin(th))/r) + 2*ops.pi
+
+
+def NR_gap_E_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at E (rad): > 0 iff E comes first."""
+    x0 = (1/(r))
+    x1 = s + r*ops.sin(th)
+    return ops.pi - ops.asin(x0*(d - x1)) + ops.asin(x0*x1)
+
+
+def NR_gap_N_S(ops, d, r, tc, s, th):
+    """Turned angle at S minus turned angle at N (rad): > 0 iff N comes first."""
+    return -th + ops.acos(-d/r + ops.cos(th))
+
+
+def NR_gap_N_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at N (rad): > 0 iff N comes first."""
+    return -tc - th + 2*ops.pi
+
+
+def NR_gap_N_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at N (rad): > 0 iff N comes first."""
+    return ops.pi - th + ops.asin((s + r*ops.sin(th))/r)
+
+
+def NR_gap_S_T(ops, d, r, tc, s, th):
+    """Turned angle at T minus turned angle at S (rad): > 0 iff S comes first."""
+    return -tc - ops.acos(-d/r + ops.cos(th)) + 2*ops.pi
+
+
+def NR_gap_S_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at S (rad): > 0 iff S comes first."""
+    x0 = (1/(r))
+    return ops.pi - ops.acos(-x0*d + ops.cos(th)) + ops.asin(x0*(s + r*ops.sin(th)))
+
+
+def NR_gap_T_W(ops, d, r, tc, s, th):
+    """Turned angle at W minus turned angle at T (rad): > 0 iff T comes first."""
+    return tc - ops.pi + ops.asin((s + r*ops.sin(th))/r)
+
+
 def NR_turn_end(ops, d, r, tc, s, th):
     """Cell-local (x, y) where the turn completes (heading tc)."""
     return (s + r*ops.sin(th) - r*ops.sin(tc), d + r*ops.cos(tc) - r*ops.cos(th))
@@ -11262,6 +11694,26 @@ KERNELS = {
             'S': EL_exit_S,
             'W': EL_exit_W,
         },
+        'gap': {
+            'E': {
+                'N': EL_gap_E_N,
+                'S': EL_gap_E_S,
+                'T': EL_gap_E_T,
+                'W': EL_gap_E_W,
+            },
+            'N': {
+                'S': EL_gap_N_S,
+                'T': EL_gap_N_T,
+                'W': EL_gap_N_W,
+            },
+            'S': {
+                'T': EL_gap_S_T,
+                'W': EL_gap_S_W,
+            },
+            'T': {
+                'W': EL_gap_T_W,
+            },
+        },
         'inverse': {
             'E': EL_inverse_E,
             'N': EL_inverse_N,
@@ -11612,6 +12064,26 @@ KERNELS = {
             'N': ER_exit_N,
             'S': ER_exit_S,
             'W': ER_exit_W,
+        },
+        'gap': {
+            'E': {
+                'N': ER_gap_E_N,
+                'S': ER_gap_E_S,
+                'T': ER_gap_E_T,
+                'W': ER_gap_E_W,
+            },
+            'N': {
+                'S': ER_gap_N_S,
+                'T': ER_gap_N_T,
+                'W': ER_gap_N_W,
+            },
+            'S': {
+                'T': ER_gap_S_T,
+                'W': ER_gap_S_W,
+            },
+            'T': {
+                'W': ER_gap_T_W,
+            },
         },
         'inverse': {
             'E': ER_inverse_E,
@@ -11964,6 +12436,26 @@ KERNELS = {
             'S': NL_exit_S,
             'W': NL_exit_W,
         },
+        'gap': {
+            'E': {
+                'N': NL_gap_E_N,
+                'S': NL_gap_E_S,
+                'T': NL_gap_E_T,
+                'W': NL_gap_E_W,
+            },
+            'N': {
+                'S': NL_gap_N_S,
+                'T': NL_gap_N_T,
+                'W': NL_gap_N_W,
+            },
+            'S': {
+                'T': NL_gap_S_T,
+                'W': NL_gap_S_W,
+            },
+            'T': {
+                'W': NL_gap_T_W,
+            },
+        },
         'inverse': {
             'E': NL_inverse_E,
             'N': NL_inverse_N,
@@ -12314,6 +12806,26 @@ KERNELS = {
             'N': NR_exit_N,
             'S': NR_exit_S,
             'W': NR_exit_W,
+        },
+        'gap': {
+            'E': {
+                'N': NR_gap_E_N,
+                'S': NR_gap_E_S,
+                'T': NR_gap_E_T,
+                'W': NR_gap_E_W,
+            },
+            'N': {
+                'S': NR_gap_N_S,
+                'T': NR_gap_N_T,
+                'W': NR_gap_N_W,
+            },
+            'S': {
+                'T': NR_gap_S_T,
+                'W': NR_gap_S_W,
+            },
+            'T': {
+                'W': NR_gap_T_W,
+            },
         },
         'inverse': {
             'E': NR_inverse_E,
@@ -12666,6 +13178,26 @@ KERNELS = {
             'S': SL_exit_S,
             'W': SL_exit_W,
         },
+        'gap': {
+            'E': {
+                'N': SL_gap_E_N,
+                'S': SL_gap_E_S,
+                'T': SL_gap_E_T,
+                'W': SL_gap_E_W,
+            },
+            'N': {
+                'S': SL_gap_N_S,
+                'T': SL_gap_N_T,
+                'W': SL_gap_N_W,
+            },
+            'S': {
+                'T': SL_gap_S_T,
+                'W': SL_gap_S_W,
+            },
+            'T': {
+                'W': SL_gap_T_W,
+            },
+        },
         'inverse': {
             'E': SL_inverse_E,
             'N': SL_inverse_N,
@@ -13016,6 +13548,26 @@ KERNELS = {
             'N': SR_exit_N,
             'S': SR_exit_S,
             'W': SR_exit_W,
+        },
+        'gap': {
+            'E': {
+                'N': SR_gap_E_N,
+                'S': SR_gap_E_S,
+                'T': SR_gap_E_T,
+                'W': SR_gap_E_W,
+            },
+            'N': {
+                'S': SR_gap_N_S,
+                'T': SR_gap_N_T,
+                'W': SR_gap_N_W,
+            },
+            'S': {
+                'T': SR_gap_S_T,
+                'W': SR_gap_S_W,
+            },
+            'T': {
+                'W': SR_gap_T_W,
+            },
         },
         'inverse': {
             'E': SR_inverse_E,
@@ -13368,6 +13920,26 @@ KERNELS = {
             'S': WL_exit_S,
             'W': WL_exit_W,
         },
+        'gap': {
+            'E': {
+                'N': WL_gap_E_N,
+                'S': WL_gap_E_S,
+                'T': WL_gap_E_T,
+                'W': WL_gap_E_W,
+            },
+            'N': {
+                'S': WL_gap_N_S,
+                'T': WL_gap_N_T,
+                'W': WL_gap_N_W,
+            },
+            'S': {
+                'T': WL_gap_S_T,
+                'W': WL_gap_S_W,
+            },
+            'T': {
+                'W': WL_gap_T_W,
+            },
+        },
         'inverse': {
             'E': WL_inverse_E,
             'N': WL_inverse_N,
@@ -13718,6 +14290,26 @@ KERNELS = {
             'N': WR_exit_N,
             'S': WR_exit_S,
             'W': WR_exit_W,
+        },
+        'gap': {
+            'E': {
+                'N': WR_gap_E_N,
+                'S': WR_gap_E_S,
+                'T': WR_gap_E_T,
+                'W': WR_gap_E_W,
+            },
+            'N': {
+                'S': WR_gap_N_S,
+                'T': WR_gap_N_T,
+                'W': WR_gap_N_W,
+            },
+            'S': {
+                'T': WR_gap_S_T,
+                'W': WR_gap_S_W,
+            },
+            'T': {
+                'W': WR_gap_T_W,
+            },
         },
         'inverse': {
             'E': WR_inverse_E,

@@ -332,12 +332,22 @@ def _entry_point(T: CellTable, side: Side, s):
     return {Side.S: (s, zero), Side.N: (s, dd), Side.W: (zero, s), Side.E: (dd, s)}[side]
 
 
-def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=None, exact=None) -> Candidates:
+def exact_turn_mask(T: CellTable, k: int, heading: Fraction) -> int:
+    """The turns of an exact heading in cell ``k`` as a bit mask (bit ``TURN_L``, ``TURN_R``, ``TURN_S``)."""
+    return sum(1 << code for code in T.turns_exact(k, heading))
+
+
+def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=None, exact=None,
+                      exact_info=None) -> Candidates:
     """Candidates of rows entering cells ``k`` across ``side``.
 
     Each row is the box ``[s_lo, s_hi] x [h_lo, h_hi]`` (metres, radians;
     float endpoints taken exactly) or, when ``exact`` is given (a sequence of
     ``Fraction`` degrees, one per row), the segment ``[s_lo, s_hi] x {exact}``.
+    ``exact_info = (th_lo, th_hi, mask)``, when given with ``exact``, is what
+    this function would derive from the exact headings: their radian
+    enclosures and :func:`exact_turn_mask` per row (a caller that has them
+    tabulated saves the per-row exact arithmetic).
     """
     ops = T.ops
     side = Side(side)
@@ -363,14 +373,19 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
             x, y = _entry_point(T, side, s[idx])
             parts += _straight(T, rows[idx], k[idx], x, y, SIDE_INDEX[side], np.zeros(len(idx), dtype=bool))
         return Candidates.concat(parts)
-    exact = [Fraction(q) for q in exact]
-    turns = [T.turns_exact(int(kk), q) for kk, q in zip(k, exact)]
-    th = _deg_enclosure(ops, exact) if n else ops.interval(np.zeros(0), np.zeros(0))
+    if exact_info is None:
+        exact = [Fraction(q) for q in exact]
+        mask = np.array([exact_turn_mask(T, int(kk), q) for kk, q in zip(k, exact)], dtype=np.int64)
+        th = _deg_enclosure(ops, exact) if n else ops.interval(np.zeros(0), np.zeros(0))
+    else:
+        th_lo, th_hi, mask = exact_info
+        th = ops.interval(np.asarray(th_lo, dtype=float), np.asarray(th_hi, dtype=float))
+        mask = np.asarray(mask, dtype=np.int64)
     for code, turn in ((TURN_L, "L"), (TURN_R, "R")):
-        idx = np.array([r for r in range(n) if code in turns[r]], dtype=np.int64)
+        idx = np.nonzero(mask & (1 << code))[0]
         if len(idx):
             parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], np.ones(len(idx), dtype=bool))
-    idx = np.array([r for r in range(n) if TURN_S in turns[r]], dtype=np.int64)
+    idx = np.nonzero(mask & (1 << TURN_S))[0]
     if len(idx):
         x, y = _entry_point(T, side, s[idx])
         parts += _straight(T, rows[idx], k[idx], x, y, SIDE_INDEX[side], np.ones(len(idx), dtype=bool))

@@ -95,7 +95,11 @@ class VerifySettings:
     ``s_boxes`` x ``heading_boxes``: the grid of the 2-D part on every border;
     ``line_boxes``: segments per exact-heading line.  Finer grids tighten the
     outer set (fewer undecided cells and samples) at a quadratic cost.
-    ``max_crossings``: border crossings :meth:`VerifyResult.classify` follows
+    ``image_split``: every 2-D box is mapped as ``image_split`` x
+    ``image_split`` sub-boxes, each with its own exit enclosure (the union of
+    their images is a much tighter cover of the box's image than one product
+    enclosure, which loses the correlation between exit position and heading);
+    the sets keep the box grid.  ``max_crossings``: border crossings :meth:`VerifyResult.classify` follows
     before it answers "undecided".  ``samples_per_cell``: uniform samples per
     free cell for the unsafe-fraction estimate and the witness search
     (reproducible from ``seed``).  ``confidence``: of the unsafe-fraction
@@ -105,13 +109,14 @@ class VerifySettings:
     s_boxes: int = 32
     heading_boxes: int = 32
     line_boxes: int = 256
+    image_split: int = 2
     max_crossings: int = 400
     samples_per_cell: int = 256
     seed: int = 0
     confidence: float = 0.99
 
     def __post_init__(self):
-        for name in ("s_boxes", "heading_boxes", "line_boxes", "max_crossings"):
+        for name in ("s_boxes", "heading_boxes", "line_boxes", "image_split", "max_crossings"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"{name} must be a positive integer, got {v!r}")
@@ -190,6 +195,20 @@ class _Layout:
         for k, (i, j) in enumerate(T.cells):
             for side in SIDES:
                 self.heads.append(self._exact_headings(i, j, side))
+        # the same, tabulated for the follower: radian enclosures, turn masks, tie under "both"
+        self.head_lo = np.zeros((self.nb, 2))
+        self.head_hi = np.zeros((self.nb, 2))
+        self.head_mask = np.zeros((self.nb, 2), dtype=np.int64)
+        self.head_or = np.zeros((self.nb, 2), dtype=bool)
+        for bid, hs in enumerate(self.heads):
+            if not hs:
+                continue
+            enc = E._deg_enclosure(T.ops, hs)
+            lo, hi = T.ops.bounds(enc)
+            for h, q in enumerate(hs):
+                self.head_lo[bid, h], self.head_hi[bid, h] = float(np.min(lo[h])), float(np.max(hi[h]))
+                self.head_mask[bid, h] = E.exact_turn_mask(T, bid // 4, q)
+                self.head_or[bid, h] = T.tie is Tie.BOTH and T.turns_exact(bid // 4, q) == (E.TURN_L, E.TURN_R)
         # neighbours: target code and border per (cell, exit side); vertex danger per (cell, side, end)
         self.target = np.zeros((self.nc, 4), dtype=np.int64)  # T_UNSAFE / T_SAFE / -1 (free)
         self.target_bid = np.full((self.nc, 4), -1, dtype=np.int64)
@@ -328,6 +347,16 @@ def _into_range(lo: np.ndarray, hi: np.ndarray, base: float):
     return new_lo, new_hi
 
 
+def _sub_edges(edges: np.ndarray, m: int) -> np.ndarray:
+    """``(n, m + 1)`` edges of every interval ``[edges[k], edges[k+1]]`` cut into ``m`` parts; the ends
+    are the interval's own (so the parts cover it exactly) and inner cuts are shared by neighbours."""
+    lo, hi = edges[:-1, None], edges[1:, None]
+    out = lo + (hi - lo) * (np.arange(m + 1)[None, :] / m)
+    out[:, 0] = edges[:-1]
+    out[:, -1] = edges[1:]
+    return out
+
+
 def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
     """Boxes [edges[k], edges[k+1]] meeting [lo, hi] (closed), clipped to the grid."""
     n = len(edges) - 1
@@ -336,6 +365,10 @@ def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
     k0 = np.clip(k0, 0, n - 1)
     k1 = np.clip(k1, 0, n - 1)
     return k0, np.maximum(k1, k0)
+
+
+#: per entry side, (left turn, right turn): +1 if a chord back to that side moves to larger s, else -1
+_CHORD_DIRECTION = {Side.S: (-1, 1), Side.N: (1, -1), Side.W: (1, -1), Side.E: (-1, 1)}
 
 
 class _Propagator:
@@ -364,13 +397,18 @@ class _Propagator:
         ns, nh, nl = st.s_boxes, st.heading_boxes, st.line_boxes
         n2 = ns * nh
         se, he = L.s_edges, L.h_edges[side]
-        # 2-D rows
-        bi, bk, bt = np.meshgrid(np.arange(len(bids)), np.arange(ns), np.arange(nh), indexing="ij")
-        bi, bk, bt = bi.ravel(), bk.ravel(), bt.ravel()
+        # 2-D rows: every box as m x m sub-boxes whose edges are shared floats, so that they cover it
+        m = st.image_split
+        bi, bk, bt, bu, bv = np.meshgrid(np.arange(len(bids)), np.arange(ns), np.arange(nh), np.arange(m),
+                                         np.arange(m), indexing="ij")
+        bi, bk, bt, bu, bv = bi.ravel(), bk.ravel(), bt.ravel(), bu.ravel(), bv.ravel()
+        s_sub = _sub_edges(se, m)
+        h_sub = _sub_edges(he, m)
         bid2 = np.asarray(bids)[bi]
         k2 = bid2 // 4
-        c2 = E.border_candidates(T, side, k2, se[bk], se[bk + 1], he[bt], he[bt + 1])
+        c2 = E.border_candidates(T, side, k2, s_sub[bk, bu], s_sub[bk, bu + 1], h_sub[bt, bv], h_sub[bt, bv + 1])
         src2 = bk * nh + bt
+        sub_lo, sub_hi = s_sub[bk, bu], s_sub[bk, bu + 1]
         # 1-D rows
         r_bid, r_loc, r_lo, r_hi, r_h = [], [], [], [], []
         for bid in bids:
@@ -391,10 +429,13 @@ class _Propagator:
         self.stats["boxes_mapped"] += len(bid2) + len(bid1)
         self.stats["candidates"] += len(c2) + len(c1)
         parts = {bid: [] for bid in bids}
+        src_s = {False: (sub_lo, sub_hi)}
+        if r_bid:
+            src_s[True] = (np.concatenate(r_lo), np.concatenate(r_hi))
         for cands, rbid, rloc, exact_rows in ((c2, bid2, src2, False), (c1, bid1, loc1, True)):
             if not len(cands):
                 continue
-            ed = self._targets(side, cands, rbid, rloc, exact_rows, r_h if exact_rows else None)
+            ed = self._targets(side, cands, rbid, rloc, exact_rows, r_h if exact_rows else None, src_s[exact_rows])
             order = np.argsort(ed["bid"], kind="stable")
             for key in ed:
                 ed[key] = ed[key][order]
@@ -428,8 +469,18 @@ class _Propagator:
             order = np.argsort(cat["src"], kind="stable")
             self.edges[bid] = _Edges(**{key: cat[key][order] for key in cat if key != "bid"}, or_box=or_box)
 
-    def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads):
-        """Translate candidates into edges: exit border and box ranges, or a sink."""
+    def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads, src_s):
+        """Translate candidates into edges: exit border and box ranges, or a sink.
+
+        ``src_s``: the position range ``(lo, hi)`` of every source row.  A chord (a turn whose circle
+        returns to the entry side before it completes) moves strictly along that side, in the
+        direction fixed by the side and the turn (:data:`_CHORD_DIRECTION`): its exit position is
+        ``s + 2 r sin(alpha)`` or ``s - 2 r sin(alpha)`` with ``alpha`` in ``(0, pi)`` the angle
+        between heading and side.  So a chord from ``[lo, hi]`` never meets the neighbouring box that
+        only touches it at ``lo`` (moving up) or ``hi`` (moving down), nor the vertex behind it.
+        Without this exact fact, the closed boxes of nearly tangent headings would chain along a
+        side one box per crossing, through contact points that no trajectory attains.
+        """
         L, st = self.L, self.L.st
         bid = rbid[c.row]
         k = bid // 4
@@ -459,13 +510,32 @@ class _Propagator:
         sel_ex = free & (line | chord)
         code[sel_ex] = np.where(hidx[sel_ex] >= 0, T_RECT1, T_UNKNOWN)  # -1 never expected: the headings are closed
         hidx[hidx < 0] = 0
+        # chords: the exit lies strictly beyond the source range's trailing end
+        back = (c.kind == E.KIND_C) & (a == SIDE_INDEX[side])
+        direction = np.where(c.turn == E.TURN_L, _CHORD_DIRECTION[side][0], _CHORD_DIRECTION[side][1])
+        up = back & (direction > 0)
+        down = back & (direction < 0)
+        row_lo, row_hi = src_s[0][c.row], src_s[1][c.row]
+
+        def clip_chords(edges, sel):
+            i_up = np.nonzero(sel & up)[0]
+            k0[i_up] = np.maximum(k0[i_up], np.searchsorted(edges[1:], row_lo[i_up], side="right"))
+            i_dn = np.nonzero(sel & down)[0]
+            k1[i_dn] = np.minimum(k1[i_dn], np.searchsorted(edges[:-1], row_hi[i_dn], side="left") - 1)
+            # an empty range (never expected: the row itself lies there) keeps the row's own box
+            bad = np.nonzero(sel & back & (k1 < k0))[0]
+            if len(bad):
+                k0[bad], k1[bad] = _index_range(edges, row_lo[bad], row_hi[bad])
+
         sel = free & (code == T_RECT1)
         if sel.any():
             k0[sel], k1[sel] = _index_range(L.line_edges, c.s_lo[sel], c.s_hi[sel])
+            clip_chords(L.line_edges, sel & ~unknown)
         sel2 = free & (code == T_RECT2)
         if sel2.any():
             idx = np.nonzero(sel2)[0]
             k0[idx], k1[idx] = _index_range(L.s_edges, c.s_lo[idx], c.s_hi[idx])
+            clip_chords(L.s_edges, sel2 & ~unknown)
             hl, hh = c.h_lo[idx].copy(), c.h_hi[idx].copy()
             bad = ~(np.isfinite(hl) & np.isfinite(hh)) | (hh - hl >= 2 * np.pi)
             for aa in range(4):
@@ -492,8 +562,8 @@ class _Propagator:
             "hidx": hidx, "k0": k0, "k1": k1, "t0": t0, "t1": t1,
         }
         # possible touch of an obstacle vertex at an end of the exit side
-        v0 = L.vertex[k, a, 0] & (c.s_lo <= 0)
-        v1 = L.vertex[k, a, 1] & (c.s_hi >= L.T.d_float)
+        v0 = L.vertex[k, a, 0] & (c.s_lo <= 0) & ~(up & ~unknown)
+        v1 = L.vertex[k, a, 1] & (c.s_hi >= L.T.d_float) & ~(down & ~unknown)
         vm = np.nonzero((v0 | v1 | (unknown & (L.vertex[k, a].any(axis=1)))) & (code != T_UNSAFE))[0]
         if len(vm):
             z = np.zeros(len(vm), dtype=np.int64)
@@ -857,9 +927,47 @@ class _Follower:
             tree.value[int(nodes[r])] = _UNDECIDED
         return _Branches.make([{f: np.asarray(out[f], dtype=(np.int64 if f in ("node", "bid", "hidx") else float)) for f in out}])
 
+    def _cycles(self, tree: _Tree, br: _Branches, seen: dict) -> _Branches:
+        """Close cycles: a branch whose enclosure lies inside one already followed for the same
+        configuration (same directed border and exact line) is safe *if* that configuration is.
+
+        Why this is sound: a configuration's verdict is "safe" only when every node of its tree is
+        (AND and OR nodes alike need all children safe).  Then the union of the enclosures of all
+        nodes is a set that every trajectory from it leaves only into proved-safe sinks, or that it
+        re-enters: an invariant set avoiding the obstacle.  A cycle leaf is never used to prove
+        "unsafe" (it can only turn an AND of unsafe children into undecided).
+
+        """
+        if not len(br):
+            return br
+        roots = np.asarray(tree.root, dtype=np.int64)[br.node]
+        keep = np.ones(len(br), dtype=bool)
+        s_lo, s_hi, h_lo, h_hi = br.s_lo, br.s_hi, br.h_lo, br.h_hi
+        for m in range(len(br)):
+            exact = br.hidx[m] >= 0
+            key = (int(roots[m]), int(br.bid[m]), int(br.hidx[m]))
+            lo, hi = s_lo[m], s_hi[m]
+            hl, hh = (0.0, 0.0) if exact else (h_lo[m], h_hi[m])
+            recs = seen.get(key)
+            if recs is None:
+                seen[key] = [[lo, hi, hl, hh]]
+                continue
+            inside = False
+            for rec in recs:
+                if rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3]:
+                    inside = True
+                    break
+            if inside:
+                tree.value[int(br.node[m])] = _SAFE
+                keep[m] = False
+                continue
+            recs.append([lo, hi, hl, hh])
+        return br.take(np.nonzero(keep)[0])
+
     def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
         L, T = self.L, self.L.T
         steps = 0
+        seen: dict = {}
         while len(br):
             safe, unsafe = self._lookup(br)
             for m in np.nonzero(safe)[0]:
@@ -867,6 +975,7 @@ class _Follower:
             for m in np.nonzero(unsafe)[0]:
                 tree.value[int(br.node[m])] = _UNSAFE
             br = br.take(np.nonzero(~(safe | unsafe))[0])
+            br = self._cycles(tree, br, seen)
             if not len(br):
                 break
             if steps >= max_crossings:
@@ -883,9 +992,9 @@ class _Follower:
                     k = sub.bid // 4
                     if exact:
                         heads = [L.heads[int(b)][int(h)] for b, h in zip(sub.bid, sub.hidx)]
-                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads)
-                        or_rows = np.array([T.tie is Tie.BOTH and T.turns_exact(int(kk), q) == (E.TURN_L, E.TURN_R)
-                                            for kk, q in zip(k, heads)], dtype=bool)
+                        info = (L.head_lo[sub.bid, sub.hidx], L.head_hi[sub.bid, sub.hidx], L.head_mask[sub.bid, sub.hidx])
+                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads, exact_info=info)
+                        or_rows = L.head_or[sub.bid, sub.hidx]
                     else:
                         heads = None
                         cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, sub.h_lo, sub.h_hi)

@@ -196,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="exit with status 1 when a free cell is unsafe or undecided (for pipelines)")
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
+
+    from . import raster
+
+    raster.add_cli(sub)
     return parser
 
 

@@ -197,9 +197,10 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
-    from . import raster
+    from . import plan, raster
 
     raster.add_cli(sub)
+    plan.add_cli(sub)
     return parser
 
 

@@ -53,6 +53,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
+from .cli import _non_negative_int, _positive_int
 from .errors import InputError, ScenarioError, VfexactError
 from .scenario import Outside, Scenario, Tie, fraction_to_decimal_text, load_scenario
 
@@ -1198,19 +1199,6 @@ def _arg_non_negative_decimal(text: str) -> str:
     return text
 
 
-def _arg_int(low: int, what: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return value
-
-    return parse
-
-
 def add_cli(sub: Any) -> argparse.ArgumentParser:
     """Register the ``plan`` command on an argparse subparsers object; return its parser.
 
@@ -1244,7 +1232,7 @@ def add_cli(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--poor-tuning", action="store_true",
                    help="deliberately poor tuning: plain wavefront, headings straight at the lowest-cost "
                         "neighbour, no standoff, no smoothing")
-    p.add_argument("--smoothing", type=_arg_int(0, "a non-negative integer"), default=None, metavar="N",
+    p.add_argument("--smoothing", type=_non_negative_int, default=None, metavar="N",
                    help=f"heading smoothing iterations (default {DEFAULT_SMOOTHING})")
     p.add_argument("--standoff", type=_arg_non_negative_decimal, default=None, metavar="M",
                    help="metres within which the step cost rises toward obstacles "
@@ -1263,9 +1251,9 @@ def add_cli(sub: Any) -> argparse.ArgumentParser:
                    help="grow every zone by M metres before rasterising (default 0)")
     p.add_argument("--contact", choices=_CONTACTS, default="boundary",
                    help="boundary (default): a cell touching a zone is an obstacle; interior: only overlap counts")
-    p.add_argument("--nx", type=_arg_int(1, "a positive integer"), default=None, metavar="N",
+    p.add_argument("--nx", type=_positive_int, default=None, metavar="N",
                    help="number of columns (default: from the padded extent)")
-    p.add_argument("--ny", type=_arg_int(1, "a positive integer"), default=None, metavar="N",
+    p.add_argument("--ny", type=_positive_int, default=None, metavar="N",
                    help="number of rows (default: from the padded extent)")
     p.add_argument("--origin", nargs=2, type=_arg_decimal, default=None, metavar=("X0", "Y0"),
                    help="south-west corner of cell (0, 0) in metres (default: from the padded extent)")

@@ -82,6 +82,7 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 
+from .cli import _positive_int
 from .errors import InputError, VfexactError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario
@@ -960,16 +961,6 @@ def _positive_number(what: str):
         return v
 
     return parse
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
 def add_cli(sub) -> argparse.ArgumentParser:

@@ -199,16 +199,14 @@ class _Layout:
         self.head_lo = np.zeros((self.nb, 2))
         self.head_hi = np.zeros((self.nb, 2))
         self.head_mask = np.zeros((self.nb, 2), dtype=np.int64)
-        self.head_or = np.zeros((self.nb, 2), dtype=bool)
         for bid, hs in enumerate(self.heads):
             if not hs:
                 continue
-            enc = E._deg_enclosure(T.ops, hs)
-            lo, hi = T.ops.bounds(enc)
+            self.head_lo[bid, :len(hs)], self.head_hi[bid, :len(hs)] = T.ops.bounds(E._deg_enclosure(T.ops, hs))
             for h, q in enumerate(hs):
-                self.head_lo[bid, h], self.head_hi[bid, h] = float(np.min(lo[h])), float(np.max(hi[h]))
                 self.head_mask[bid, h] = E.exact_turn_mask(T, bid // 4, q)
-                self.head_or[bid, h] = T.tie is Tie.BOTH and T.turns_exact(bid // 4, q) == (E.TURN_L, E.TURN_R)
+        # both turns at once: a tie under "both" (the only rule that admits two)
+        self.head_or = self.head_mask == (1 << E.TURN_L) | (1 << E.TURN_R)
         # neighbours: target code and border per (cell, exit side); vertex danger per (cell, side, end)
         self.target = np.zeros((self.nc, 4), dtype=np.int64)  # T_UNSAFE / T_SAFE / -1 (free)
         self.target_bid = np.full((self.nc, 4), -1, dtype=np.int64)
@@ -448,9 +446,8 @@ class _Propagator:
             ps = parts[bid]
             cat = {key: np.concatenate([p[key] for p in ps]) for key in ps[0]} if ps else None
             or_box = np.zeros(nbox, dtype=bool)
-            k = bid // 4
-            for hidx, h in enumerate(L.heads[bid]):
-                if T.tie is Tie.BOTH and T.turns_exact(k, h) == (E.TURN_L, E.TURN_R):
+            for hidx in range(len(L.heads[bid])):
+                if L.head_or[bid, hidx]:
                     or_box[n2 + hidx * nl: n2 + (hidx + 1) * nl] = True
             if cat is None:
                 cat = {key: np.zeros(0, dtype=np.int64) for key in ("src", "group", "code", "tgt", "hidx", "k0", "k1", "t0", "t1")}
@@ -936,7 +933,6 @@ class _Follower:
         nodes is a set that every trajectory from it leaves only into proved-safe sinks, or that it
         re-enters: an invariant set avoiding the obstacle.  A cycle leaf is never used to prove
         "unsafe" (it can only turn an AND of unsafe children into undecided).
-
         """
         if not len(br):
             return br

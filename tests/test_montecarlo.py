@@ -133,3 +133,16 @@ def test_budget_is_never_safe():
 def test_bad_arguments(kwargs):
     with pytest.raises(vf.InputError):
         montecarlo(_corridor(), **kwargs)
+
+
+def test_package_attribute_stays_the_function():
+    # the README calls vfexact.montecarlo(...); importing the submodule elsewhere
+    # (the report, the comparisons) must not replace the function by the module
+    import importlib
+
+    import vfexact
+
+    importlib.import_module("vfexact.montecarlo")
+    importlib.import_module("vfexact.report")
+    assert callable(vfexact.montecarlo) and callable(vfexact.montecarlo)
+    assert vfexact.montecarlo.__name__ == "montecarlo"

@@ -17,6 +17,7 @@ Public API:
 from .arith import Tri
 from .cellmaps import CellMap
 from .errors import InputError, ScenarioError, VfexactError
+from .montecarlo import montecarlo
 from .scenario import CellKind, Outside, Scenario, Tie, load_scenario
 from .sim import Outcome, SimResult, simulate
 
@@ -40,10 +41,3 @@ __all__ = [
     "__version__",
 ]
 
-
-def __getattr__(name):  # lazy: numpy-heavy modules load on first use
-    if name == "montecarlo":
-        from .montecarlo import montecarlo
-
-        return montecarlo
-    raise AttributeError(f"module 'vfexact' has no attribute {name!r}")

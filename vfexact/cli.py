@@ -177,11 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
         description=(
             "Exact verification: compute certified enclosures of the backward reachable tube on "
             "every directed border, prove cells safe or unsafe (with a witness trajectory, "
-            "re-checked by the 50-digit simulator), and write DIR/report.json."
+            "re-checked by the 50-digit simulator), and write DIR/report.json, and a self-contained "
+            "DIR/report.html with its figures in DIR/figures/."
         ),
     )
     ver.add_argument("scenario", metavar="SCENARIO", help="scenario file (JSON, format version 1)")
-    ver.add_argument("--out", required=True, metavar="DIR", help="directory for report.json (created if missing)")
+    ver.add_argument("--out", required=True, metavar="DIR",
+                     help="directory for report.json, report.html and figures/ (created if missing)")
     ver.add_argument(
         "--tol",
         type=_tolerance,
@@ -194,6 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--seed", type=_non_negative_int, default=0, metavar="S", help="seed of those samples (default 0)")
     ver.add_argument("--fail-on-unsafe", action="store_true",
                      help="exit with status 1 when a free cell is unsafe or undecided (for pipelines)")
+    ver.add_argument("--mc-samples", type=_non_negative_int, default=100, metavar="N",
+                     help="Monte Carlo samples per free cell for the report's overlay figure (default 100; 0 skips it)")
+    ver.add_argument("--mc-seed", type=_non_negative_int, default=0, metavar="S",
+                     help="seed of the Monte Carlo samples (default 0)")
+    ver.add_argument("--no-html", action="store_true",
+                     help="write report.json only: no report.html, no figures, no Monte Carlo run")
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
@@ -398,7 +406,8 @@ def _cmd_montecarlo(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 # ---------------------------------------------------------------------------
 
 
-def _verify_text(path: str, scenario: Scenario, res: Any, report: str) -> str:
+def _verify_text(path: str, scenario: Scenario, res: Any, report: str, html: str | None = None,
+                 mc: Any = None) -> str:
     free = len(scenario.free_cells())
     unsafe, safe, und = res.unsafe_cells(), res.safe_cells(), res.undecided_cells()
     name = f" ({scenario.name})" if scenario.name else ""
@@ -421,7 +430,13 @@ def _verify_text(path: str, scenario: Scenario, res: Any, report: str) -> str:
     lines.extend(render_map(scenario, res.cell_status))
     lines.append("legend: X unsafe (proved), . safe (proved), ? undecided, # obstacle, G goal")
     lines.append("")
+    if mc is not None:
+        missed = [c for c in unsafe if not mc.unsafe[c[1], c[0]]]
+        lines.append(f"sampling:  Monte Carlo ({mc.samples_per_cell} per free cell, seed {mc.seed}) found "
+                     f"{len(mc.unsafe_cells())} unsafe cells and missed {len(missed)} of the {len(unsafe)} proved unsafe")
     lines.append(f"report:    {report}")
+    if html is not None:
+        lines.append(f"html:      {html} (figures in {str(Path(html).parent / 'figures')})")
     return "\n".join(lines) + "\n"
 
 
@@ -442,7 +457,19 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         res = verify(scenario, settings, progress=lambda stage, done, total: update(done, total))
     report = outdir / "report.json"
     res.to_json(report, scenario_path=args.scenario)
-    out.write(_verify_text(args.scenario, scenario, res, str(report)))
+    html, mc = None, None
+    if not args.no_html:
+        from .report import write_report
+
+        if args.mc_samples:
+            from .montecarlo import montecarlo
+
+            with progress_bar("montecarlo", enabled=not args.quiet, stream=err) as update:
+                mc = montecarlo(scenario, samples_per_cell=args.mc_samples, seed=args.mc_seed, progress=update)
+        with progress_bar("report", enabled=not args.quiet, stream=err) as update:
+            html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
+                                    progress=lambda stage, done, total: update(done, total)))
+    out.write(_verify_text(args.scenario, scenario, res, str(report), html, mc))
     if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
         return 1
     return EXIT_OK

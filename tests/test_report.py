@@ -1,0 +1,322 @@
+"""report.html and its figures: files, self-containment, the certification tables, determinism, the CLI."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import json
+import os
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from vfexact import load_scenario
+from vfexact.cli import main
+from vfexact.montecarlo import montecarlo
+from vfexact.report import FIGURE_FILES, software_versions, write_report
+from vfexact.verify import VerifySettings, verify
+
+ROOT = Path(__file__).resolve().parent.parent
+CORRIDOR = ROOT / "examples" / "corridor.json"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=128, samples_per_cell=32)
+
+# unsafe, safe and undecided cells, an obstacle and a goal; the name needs escaping
+SMALL = {
+    "vfexact": 1,
+    "name": "small <test> & \"co\"",
+    "cell_size": 10,
+    "turn_radius": 12,
+    "tie": "both",
+    "outside": "exit",
+    "rows": [
+        [0, 0, 0, 0, 0],
+        ["#", 0, 0, 0, "G"],
+        [90, 45, 0, 0, 0],
+        [90, 90, 22.5, 0, 0],
+    ],
+}
+
+
+class _Page(HTMLParser):
+    """Every start tag with its attributes, and the rows of each table by table id."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.tags: list[tuple[str, dict]] = []
+        self.rows: dict[str, list[dict]] = {}
+        self.text: dict[str, list[str]] = {}
+        self._table: list[str | None] = []
+        self._in_tbody = False
+        self._open: list[tuple[str, str | None]] = []
+
+    _VOID = {"img", "meta", "br", "hr", "input", "link", "source", "wbr", "col", "area", "base", "embed"}
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        self.tags.append((tag, a))
+        if tag == "table":
+            self._table.append(a.get("id"))
+        elif tag == "tbody":
+            self._in_tbody = True
+        elif tag == "tr" and self._in_tbody and self._table and self._table[-1]:
+            self.rows.setdefault(self._table[-1], []).append(a)
+        if tag not in self._VOID:
+            self._open.append((tag, a.get("id")))
+
+    def handle_endtag(self, tag):
+        if tag == "table" and self._table:
+            self._table.pop()
+        elif tag == "tbody":
+            self._in_tbody = False
+        while self._open:
+            if self._open.pop()[0] == tag:
+                break
+
+    def handle_data(self, data):
+        for _, ident in self._open:
+            if ident:
+                self.text.setdefault(ident, []).append(data)
+
+    def by_id(self, ident: str) -> tuple[str, dict]:
+        hits = [(t, a) for t, a in self.tags if a.get("id") == ident]
+        assert len(hits) == 1, (ident, len(hits))
+        return hits[0]
+
+
+def _parse(path: Path) -> _Page:
+    page = _Page()
+    page.feed(path.read_text(encoding="utf-8"))
+    page.close()
+    return page
+
+
+def _cells_of(rows: list[dict]) -> list[tuple[int, int]]:
+    return [tuple(int(v) for v in r["data-cell"].split(",")) for r in rows]
+
+
+@pytest.fixture(scope="module")
+def corridor(tmp_path_factory):
+    sc = load_scenario(CORRIDOR)
+    res = verify(sc)
+    mc = montecarlo(sc, samples_per_cell=50, seed=3)
+    out = tmp_path_factory.mktemp("corridor")
+    res.to_json(out / "report.json", scenario_path=CORRIDOR)
+    html = write_report(res, out, scenario_path=CORRIDOR, montecarlo=mc, json_path=out / "report.json")
+    return res, mc, out, html
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    base = tmp_path_factory.mktemp("small")
+    path = base / "small.json"
+    path.write_text(json.dumps(SMALL, indent=1), encoding="utf-8")
+    sc = load_scenario(path)
+    res = verify(sc, FAST)
+    mc = montecarlo(sc, samples_per_cell=40, seed=1)
+    runs = []
+    for name in ("a", "b"):
+        out = base / name
+        runs.append(write_report(res, out, scenario_path=path, montecarlo=mc))
+    return res, mc, path, runs
+
+
+def test_files_exist(corridor, small):
+    for html in (corridor[3], small[3][0]):
+        assert html.name == "report.html" and html.is_file()
+        for name, _ in FIGURE_FILES:
+            png = (html.parent / "figures" / name).read_bytes()
+            assert png.startswith(PNG_MAGIC), name
+            assert len(png) > 5000, name
+
+
+def test_the_scenario_has_every_verdict(small):
+    res = small[0]
+    assert res.unsafe_cells() and res.safe_cells() and res.undecided_cells()
+
+
+def test_html_is_self_contained(corridor, small):
+    for html in (corridor[3], small[3][0]):
+        text = html.read_text(encoding="utf-8")
+        page = _parse(html)
+        imgs = [a for t, a in page.tags if t == "img"]
+        assert len(imgs) == len(FIGURE_FILES)
+        for t, a in page.tags:
+            assert t not in ("script", "link", "iframe", "object", "embed", "base"), t
+            for key in ("src", "href", "srcset", "poster", "data", "action"):
+                v = a.get(key)
+                if v is None:
+                    continue
+                assert not v.lower().startswith(("http:", "https:", "//", "file:")), (t, key, v[:80])
+                if key == "href":
+                    assert v.startswith("#"), v
+        for a in imgs:
+            src = a["src"]
+            assert src.startswith("data:image/png;base64,")
+            png = base64.b64decode(src.split(",", 1)[1], validate=True)
+            assert png.startswith(PNG_MAGIC)
+            # the embedded figure is the file written beside the page
+            files = [(html.parent / "figures" / n).read_bytes() for n, _ in FIGURE_FILES]
+            assert png in files
+        assert "@import" not in text and "url(" not in text
+        # no absolute path of the machine it was made on
+        assert str(html.parent) not in text and str(ROOT) not in text and os.getcwd() not in text
+
+
+def test_unsafe_table_lists_every_unsafe_cell_with_its_witness(corridor, small):
+    for res, html in ((corridor[0], corridor[3]), (small[0], small[3][0])):
+        page = _parse(html)
+        assert page.by_id("unsafe-cells")[0] == "table"
+        assert page.by_id("safety-map")[0] == "img"
+        assert _cells_of(page.rows["unsafe-cells"]) == res.unsafe_cells()
+        assert _cells_of(page.rows.get("undecided-cells", [])) == res.undecided_cells()
+        assert int("".join(page.text["count-unsafe"])) == len(res.unsafe_cells())
+        assert int("".join(page.text["count-safe"])) == len(res.safe_cells())
+        assert int("".join(page.text["count-undecided"])) == len(res.undecided_cells())
+        text = html.read_text(encoding="utf-8")
+        for (i, j) in res.unsafe_cells():
+            w = res.witness(i, j)
+            assert w.confirmed
+            row = text.split(f'data-cell="{i},{j}"', 1)[1].split("</tr>", 1)[0]
+            assert repr(w.x) in row and repr(w.y) in row and repr(w.theta) in row
+            assert "<td>yes</td>" in row and "<td>obstacle</td>" in row
+        safe = "".join(page.text.get("safe-cells", []))
+        for (i, j) in res.safe_cells():
+            assert f"({i}, {j})" in safe
+
+
+def test_inputs_and_their_sha256(corridor, small):
+    page = _parse(corridor[3])
+    assert "".join(page.text["scenario-sha256"]) == hashlib.sha256(CORRIDOR.read_bytes()).hexdigest()
+    report = corridor[2] / "report.json"
+    assert "".join(page.text["report-json-sha256"]) == hashlib.sha256(report.read_bytes()).hexdigest()
+    page = _parse(small[3][0])
+    assert "".join(page.text["scenario-sha256"]) == hashlib.sha256(small[2].read_bytes()).hexdigest()
+
+
+def test_certification_section_states_model_settings_band_and_versions(small):
+    res, mc, path, runs = small
+    text = runs[0].read_text(encoding="utf-8")
+    cert = text.split('<section id="certification">', 1)[1]
+    for needle in ("MODEL.md", "model-decisions.md", "never counted as safe", "50 significant digits",
+                   "statistical estimate", "outward-rounded", "Clopper", "undecided band", "inductive check",
+                   "never proves a cell safe"):
+        assert needle in cert, needle
+    for key, value in vars(res.settings).items():
+        assert f"<code>{key}</code>" in cert, key
+    band = res.band()
+    assert f"{band['band_boxes_2d']} boxes" in cert
+    for name, version in software_versions():
+        assert f"<code>{version}</code>" in cert, name
+    for name in ("vfexact", "numpy", "sympy", "mpmath", "matplotlib", "shapely", "python-flint"):
+        assert name in cert
+    assert f"{mc.samples_per_cell} samples per free cell, seed {mc.seed}" in cert
+
+
+def test_text_is_escaped(small):
+    text = small[3][0].read_text(encoding="utf-8")
+    assert "small &lt;test&gt; &amp; &quot;co&quot;" in text
+    assert "<test>" not in text
+
+
+def test_byte_identical_on_a_second_run(small):
+    a, b = small[3]
+    assert a.read_bytes() == b.read_bytes()
+    for name, _ in FIGURE_FILES:
+        assert (a.parent / "figures" / name).read_bytes() == (b.parent / "figures" / name).read_bytes(), name
+
+
+def test_without_montecarlo_the_overlay_is_left_out(corridor, tmp_path):
+    res, mc, _, _ = corridor
+    write_report(res, tmp_path, scenario_path=CORRIDOR, montecarlo=mc)
+    assert (tmp_path / "figures" / "montecarlo-overlay.png").exists()
+    html = write_report(res, tmp_path, scenario_path=CORRIDOR)
+    assert not (tmp_path / "figures" / "montecarlo-overlay.png").exists()
+    page = _parse(html)
+    page.by_id("no-montecarlo")
+    assert len([t for t, _ in page.tags if t == "img"]) == len(FIGURE_FILES) - 1
+
+
+def test_montecarlo_overlay_names_the_missed_cells(small):
+    res, mc, _, runs = small
+    missed = [c for c in res.unsafe_cells() if not mc.unsafe[c[1], c[0]]]
+    text = runs[0].read_text(encoding="utf-8")
+    assert f"Unsafe cells Monte Carlo missed ({len(missed)})" in text
+    for (i, j) in missed:
+        assert f"({i}, {j})" in text.split('id="mc-missed-heading"', 1)[1].split("</p>", 1)[0]
+
+
+def test_write_report_refuses_bad_arguments(corridor, small, tmp_path):
+    from vfexact import InputError
+
+    res, mc, _, _ = corridor
+    with pytest.raises(InputError):
+        write_report(res, tmp_path, montecarlo=small[1])  # Monte Carlo of another scenario
+    with pytest.raises(InputError):
+        write_report("not a result", tmp_path)
+    with pytest.raises(InputError):
+        write_report(res, tmp_path, witness_cap=0)
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InputError):
+        write_report(res, blocker)
+
+
+# ---------------------------------------------------------------------------
+# the command line
+# ---------------------------------------------------------------------------
+
+
+def test_cli_verify_writes_html_and_figures(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["verify", str(CORRIDOR), "--out", str(out), "--quiet", "--mc-samples", "20", "--mc-seed", "4"]) == 0
+    text = capsys.readouterr().out
+    assert f"html:      {out / 'report.html'}" in text
+    assert "sampling:  Monte Carlo (20 per free cell, seed 4)" in text
+    assert (out / "report.json").is_file() and (out / "report.html").is_file()
+    for name, _ in FIGURE_FILES:
+        assert (out / "figures" / name).is_file(), name
+    page = _parse(out / "report.html")
+    assert "".join(page.text["report-json-sha256"]) == hashlib.sha256((out / "report.json").read_bytes()).hexdigest()
+    json_with_html = (out / "report.json").read_bytes()
+    # --no-html: report.json only, and the same report.json
+    out2 = tmp_path / "json-only"
+    assert main(["verify", str(CORRIDOR), "--out", str(out2), "--quiet", "--no-html"]) == 0
+    text = capsys.readouterr().out
+    assert "html:" not in text and "sampling:" not in text
+    assert sorted(p.name for p in out2.iterdir()) == ["report.json"]
+    assert (out2 / "report.json").read_bytes() == json_with_html
+
+
+def test_cli_mc_samples_zero_skips_the_overlay(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["verify", str(CORRIDOR), "--out", str(out), "--quiet", "--mc-samples", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "html:" in text and "sampling:" not in text
+    assert (out / "report.html").is_file()
+    assert not (out / "figures" / "montecarlo-overlay.png").exists()
+    assert (out / "figures" / "safety-map.png").is_file()
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--mc-samples", "-1"], "--mc-samples"),
+        (["--mc-samples", "1.5"], "--mc-samples"),
+        (["--mc-seed", "x"], "--mc-seed"),
+        (["--no-html=yes"], "--no-html"),
+    ],
+)
+def test_cli_bad_arguments_exit_2(tmp_path, capsys, extra, needle):
+    assert main(["verify", str(CORRIDOR), "--out", str(tmp_path / "o"), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert needle in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_cli_unusable_output_directory_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["verify", str(CORRIDOR), "--out", str(blocker / "sub"), "--quiet"]) == 2
+    assert "cannot create the output directory" in capsys.readouterr().err

@@ -205,10 +205,11 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
-    from . import plan, raster
+    from . import compare, plan, raster
 
     raster.add_cli(sub)
     plan.add_cli(sub)
+    compare.add_cli(sub)
     return parser
 
 

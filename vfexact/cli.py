@@ -205,11 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
-    from . import compare, plan, raster
+    from . import compare, mccompare, plan, raster
 
     raster.add_cli(sub)
     plan.add_cli(sub)
     compare.add_cli(sub)
+    mccompare.add_cli(sub)
     return parser
 
 

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import warnings
 from fractions import Fraction
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from vfexact import cli
@@ -239,24 +237,6 @@ def test_cli_bad_scenario_exits_2(tmp_path, capsys):
 # ---------------------------------------------------------------------------
 # slow tier: the campus example
 # ---------------------------------------------------------------------------
-
-
-def test_campus_exit_poor_is_what_its_readme_command_generates(tmp_path, monkeypatch):
-    import re
-    import shlex
-
-    text = (CAMPUS / "README.md").read_text(encoding="utf-8")
-    cmds = [shlex.split(line.strip().removeprefix("$ "))[1:]
-            for block in re.findall(r"```(?:console|sh|bash|shell)\n(.*?)```", text, flags=re.S)
-            for line in block.splitlines() if "vfexact plan " in line and "scenario-exit-poor.json" in line]
-    assert len(cmds) == 1
-    argv = cmds[0]
-    k = argv.index("--out")
-    argv[k + 1] = str(tmp_path / "s.json")
-    monkeypatch.chdir(ROOT)
-    rc, out, err = run_cli(argv)
-    assert rc == 0, err
-    assert (tmp_path / "s.json").read_bytes() == CAMPUS_SCENARIO.read_bytes()
 
 
 @pytest.mark.slow

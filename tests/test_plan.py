@@ -580,7 +580,7 @@ def campus_commands() -> list[list[str]]:
 
 def test_campus_example_is_what_its_readme_commands_generate(tmp_path, monkeypatch):
     cmds = campus_commands()
-    assert len(cmds) == 2
+    assert len(cmds) == 3  # scenario.json, scenario-poor.json, scenario-exit-poor.json
     monkeypatch.chdir(ROOT)
     for argv in cmds:
         k = argv.index("--out")

@@ -397,9 +397,10 @@ def _prop_intersection(examples, points):
     @given(st.data())
     def run(data):
         side = data.draw(sides)
-        # unions of two random sets each, so that A and B overlap often
+        # unions of two random sets each; B shares A's first part, so that A ∩ B is not empty
+        # whenever that part is not (independent draws left most intersections empty)
         sa = ("or", side, data.draw(set_specs(side, 2)), data.draw(set_specs(side, 2)))
-        sb = ("or", side, data.draw(set_specs(side, 2)), data.draw(set_specs(side, 2)))
+        sb = ("or", side, sa[2], data.draw(set_specs(side, 2)))
         A, B = build(sa), build(sb)
         AB = A & B
         assert _is_subset(AB, A).truth is Tri.YES and _is_subset(AB, B).truth is Tri.YES

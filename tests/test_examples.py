@@ -377,4 +377,12 @@ def test_campus_scenario_verifies(tmp_path):
     if not path.exists():
         pytest.skip("examples/campus/scenario.json does not exist")
     out = _run(f"vfexact verify {path} --out {tmp_path / 'campus-out'} --quiet", ROOT)
-    assert "unsafe:" in out and (tmp_path / "campus-out" / "report.json").is_file()
+    assert "unsafe:" in out
+    doc = json.loads((tmp_path / "campus-out" / "report.json").read_text())
+    summary = doc["summary"]
+    assert summary["safe"] + summary["unsafe"] + summary["undecided"] == summary["free_cells"] == 820
+    assert summary["inductive_check"] is True
+    unsafe = [c for c in doc["cells"] if c["status"] == "unsafe"]
+    assert unsafe and all(c["witness"]["confirmed_by_simulation"] for c in unsafe)
+    html = (tmp_path / "campus-out" / "report.html").read_text(encoding="utf-8")
+    assert '<table id="unsafe-cells"' in html and 'id="safety-map"' in html

@@ -338,29 +338,35 @@ MAP_LEGEND = (
 )
 
 
-def render_map(scenario: Scenario, status) -> list[str]:
-    """The grid as text, north row first, one character per cell.
+def map_rows(scenario: Scenario, char) -> list[str]:
+    """The grid as text, north row first, one character per cell, without row labels.
 
-    ``status(i, j)`` is the Monte Carlo status of free cell ``(i, j)``:
-    ``"unsafe"`` (drawn ``X``), ``"undecided"`` (``?``) or anything else
-    (``.``).  Obstacles are ``#`` and goals ``G``.  Each line starts with
-    its row index ``j``.
+    Obstacles are ``#``, goals ``G`` and free cell ``(i, j)`` is ``char(i, j)``.
     """
-    width = len(str(scenario.ny - 1))
-    lines = []
+    rows = []
     for j in reversed(range(scenario.ny)):
         chars = []
         for i in range(scenario.nx):
             kind = scenario.kind(i, j)
-            if kind is CellKind.OBSTACLE:
-                chars.append("#")
-            elif kind is CellKind.GOAL:
-                chars.append("G")
-            else:
-                s = status(i, j)
-                chars.append("X" if s == "unsafe" else "?" if s == "undecided" else ".")
-        lines.append(f"{j:>{width}} {''.join(chars)}")
-    return lines
+            chars.append("#" if kind is CellKind.OBSTACLE else "G" if kind is CellKind.GOAL else char(i, j))
+        rows.append("".join(chars))
+    return rows
+
+
+def render_map(scenario: Scenario, status) -> list[str]:
+    """The grid as text, north row first, one character per cell.
+
+    ``status(i, j)`` is the status of free cell ``(i, j)``: ``"unsafe"``
+    (drawn ``X``), ``"undecided"`` (``?``) or anything else (``.``).
+    Obstacles are ``#`` and goals ``G``.  Each line starts with its row
+    index ``j``.
+    """
+    def char(i: int, j: int) -> str:
+        s = status(i, j)
+        return "X" if s == "unsafe" else "?" if s == "undecided" else "."
+
+    width = len(str(scenario.ny - 1))
+    return [f"{j:>{width}} {row}" for j, row in zip(reversed(range(scenario.ny)), map_rows(scenario, char))]
 
 
 def _mc_text(path: str, scenario: Scenario, res: Any) -> str:
@@ -442,21 +448,26 @@ def _verify_text(path: str, scenario: Scenario, res: Any, report: str, html: str
     return "\n".join(lines) + "\n"
 
 
-def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+def run_verify(scenario: Scenario, tol: float | None, *, label: str, quiet: bool, err: TextIO, **settings):
+    """``verify`` with the settings of ``--tol`` (and ``settings``), behind a progress bar on ``err``."""
     from .verify import VerifySettings, verify
 
+    st = VerifySettings.from_tolerance(tol, **settings) if tol is not None else VerifySettings(**settings)
+    with progress_bar(label, enabled=not quiet, stream=err) as update:
+        return verify(scenario, st, progress=lambda stage, done, total: update(done, total))
+
+
+def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     scenario = load_scenario(args.scenario)
     kw: dict[str, Any] = {"seed": args.seed}
     if args.samples is not None:
         kw["samples_per_cell"] = args.samples
-    settings = VerifySettings.from_tolerance(args.tol, **kw) if args.tol is not None else VerifySettings(**kw)
     outdir = Path(args.out)
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
-    with progress_bar("verify", enabled=not args.quiet, stream=err) as update:
-        res = verify(scenario, settings, progress=lambda stage, done, total: update(done, total))
+    res = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err, **kw)
     report = outdir / "report.json"
     res.to_json(report, scenario_path=args.scenario)
     html, mc = None, None

@@ -86,7 +86,7 @@ from typing import TextIO
 
 import numpy as np
 
-from .cli import _tolerance
+from .cli import _tolerance, map_rows, run_verify
 from .errors import InputError, VfexactError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
@@ -994,22 +994,14 @@ def _summary(path: str, raster_path: str, cmp: RasterComparison, written: list[s
     lines.append("map (north at the top, row j on the left):")
     width = len(str(sc.ny - 1))
     grid = {c.cell: c for c in cmp.cells}
-    for j in reversed(range(sc.ny)):
-        chars = []
-        for i in range(sc.nx):
-            kind = sc.kind(i, j)
-            chars.append("#" if kind is CellKind.OBSTACLE else "G" if kind is CellKind.GOAL
-                         else _CELL_CHARS[grid[(i, j)].category])
-        bins = []
-        for i in range(sc.nx):
-            c = grid.get((i, j))
-            if c is None:
-                kind = sc.kind(i, j)
-                bins.append("#" if kind is CellKind.OBSTACLE else "G")
-            else:
-                bins.append("!" if c.bins["missed"] else "~" if c.bins["possibly_missed"] else
-                            "+" if c.bins["spurious"] else ".")
-        lines.append(f"{j:>{width}} {''.join(chars)}   {''.join(bins)}")
+
+    def bins_char(i: int, j: int) -> str:
+        b = grid[(i, j)].bins
+        return "!" if b["missed"] else "~" if b["possibly_missed"] else "+" if b["spurious"] else "."
+
+    cells = map_rows(sc, lambda i, j: _CELL_CHARS[grid[(i, j)].category])
+    for j, left, right in zip(reversed(range(sc.ny)), cells, map_rows(sc, bins_char)):
+        lines.append(f"{j:>{width}} {left}   {right}")
     lines.append("legend (cells, left): X both unsafe, . both safe, M missed (raster safe, proved unsafe), "
                  "S spurious (raster unsafe, proved safe), m / s raster safe / unsafe and undecided by the verifier, "
                  "# obstacle, G goal")
@@ -1022,10 +1014,8 @@ def _summary(path: str, raster_path: str, cmp: RasterComparison, written: list[s
 
 def _cmd_compare(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     """The ``compare-raster`` subcommand: 0 on success, 1 with --fail-on-missed and a missed bin, 2 on bad input."""
-    from .progress import progress_bar
     from .raster import load_npz
     from .scenario import load_scenario
-    from .verify import VerifySettings, verify
 
     try:
         scenario = load_scenario(args.scenario)
@@ -1037,9 +1027,7 @@ def _cmd_compare(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 outdir.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
-        settings = VerifySettings.from_tolerance(args.tol) if args.tol is not None else VerifySettings()
-        with progress_bar("compare-raster (verify)", enabled=not args.quiet, stream=err) as update:
-            vres = verify(scenario, settings, progress=lambda stage, done, total: update(done, total))
+        vres = run_verify(scenario, args.tol, label="compare-raster (verify)", quiet=args.quiet, err=err)
         cmp = compare_raster(vres, ras)
         cmp = replace(cmp, raster_info={**cmp.raster_info, "file": Path(args.raster).name})
         written: list[str] = []

@@ -704,10 +704,10 @@ def summary_text(path: str, cmp: MonteCarloComparison) -> str:
 
 
 def _cmd_compare_mc(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .cli import run_verify
     from .montecarlo import montecarlo
     from .progress import progress_bar
     from .scenario import load_scenario
-    from .verify import VerifySettings, verify
 
     try:
         scenario = load_scenario(args.scenario)
@@ -718,9 +718,7 @@ def _cmd_compare_mc(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
         if not scenario.free_cells():
             raise InputError("the scenario has no free cells")
-        settings = VerifySettings.from_tolerance(args.tol) if args.tol is not None else VerifySettings()
-        with progress_bar("verify", enabled=not args.quiet, stream=err) as update:
-            vres = verify(scenario, settings, progress=lambda stage, done, total: update(done, total))
+        vres = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err)
         mcs = []
         for rep in range(args.repeats):
             for n in args.samples:

@@ -82,7 +82,7 @@ from typing import Any, Callable, TextIO
 
 import numpy as np
 
-from .cli import _positive_int
+from .cli import _positive_int, render_map, run_verify
 from .errors import InputError, VfexactError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario
@@ -1017,14 +1017,7 @@ def _summary(path: str, sc: Scenario, res: RasterResult, out_path: str) -> str:
         lines.append(f"time:      {secs:.2f} s")
     lines.append("")
     lines.append("map (north at the top, row j on the left):")
-    width = len(str(sc.ny - 1))
-    for j in reversed(range(sc.ny)):
-        chars = []
-        for i in range(sc.nx):
-            kind = sc.kind(i, j)
-            chars.append("#" if kind is CellKind.OBSTACLE else "G" if kind is CellKind.GOAL
-                         else "X" if res.cell_unsafe[j, i] else ".")
-        lines.append(f"{j:>{width}} {''.join(chars)}")
+    lines.extend(render_map(sc, lambda i, j: "unsafe" if res.cell_unsafe[j, i] else "no unsafe bin"))
     lines.append("legend: X raster-unsafe, . no unsafe bin, # obstacle, G goal")
     lines.append("")
     lines.append(f"raster:    {out_path}")
@@ -1047,10 +1040,7 @@ def _cmd_raster(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         if args.from_exact:
             if args.samples_per_bin is not None:
                 raise InputError("--samples-per-bin applies to the sampled raster, not to --from-exact")
-            from .verify import verify
-
-            with progress_bar("raster (verify)", enabled=not args.quiet, stream=err) as update:
-                vres = verify(scenario, progress=lambda stage, done, total: update(done, total))
+            vres = run_verify(scenario, None, label="raster (verify)", quiet=args.quiet, err=err)
             res = from_exact(vres, args.ds, args.dtheta)
         else:
             spb = 1 if args.samples_per_bin is None else args.samples_per_bin

@@ -1,11 +1,17 @@
 """Time and peak memory of ``vfexact.verify`` on smooth fields with 5% obstacles, by size.
 
-Each size runs in its own process (peak resident memory from ``getrusage``).
-Usage: ``python benchmarks/bench_verify.py [SIZE ...]`` (default 10 20 30 50).
+Each size runs in its own process.  Peak resident memory is read from ``getrusage``: of the main
+process, and of the largest worker process (the workers run beside the main one, so the machine's
+peak is at most main + workers x worker).
+
+Usage: ``python benchmarks/bench_verify.py [--workers 1,2] [SIZE ...]`` (default sizes 10 20 30 50 80,
+default workers: verify's own choice).  With several worker counts, each size runs once per count,
+one after the other, and the table gives the time ratio to the first count.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -15,25 +21,37 @@ import json, resource, sys, time
 from vfexact.fields import smooth
 from vfexact.verify import verify
 n = int(sys.argv[1])
+workers = None if sys.argv[2] == "auto" else int(sys.argv[2])
 sc = smooth(n, n, seed=7, d=10, r=12, obstacle_fraction=0.05, outside="exit")
 t = time.perf_counter()
-res = verify(sc)
+res = verify(sc, workers=workers)
 dt = time.perf_counter() - t
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+rss_w = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 print(json.dumps({"n": n, "free": len(sc.free_cells()), "seconds": dt, "propagation_s": res.seconds["propagation"],
-                  "peak_mib": rss, "unsafe": len(res.unsafe_cells()), "safe": len(res.safe_cells()),
-                  "undecided": len(res.undecided_cells()), "cells_mapped": res.stats["cells_mapped"]}))
+                  "peak_mib": rss, "worker_peak_mib": rss_w, "unsafe": len(res.unsafe_cells()),
+                  "safe": len(res.safe_cells()), "undecided": len(res.undecided_cells()),
+                  "cells_mapped": res.stats["cells_mapped"]}))
 """
 
 
 def main(argv):
-    sizes = [int(a) for a in argv] or [10, 20, 30, 50]
-    print(f"{'size':>6} {'free':>6} {'time s':>8} {'prop s':>8} {'peak MiB':>9} {'unsafe':>7} {'safe':>6} {'undec':>6}")
-    for n in sizes:
-        out = subprocess.run([sys.executable, "-c", CHILD, str(n)], capture_output=True, text=True, check=True).stdout
-        r = json.loads(out.strip().splitlines()[-1])
-        print(f"{n:>3}x{n:<3} {r['free']:>6} {r['seconds']:>8.1f} {r['propagation_s']:>8.1f} {r['peak_mib']:>9.0f} "
-              f"{r['unsafe']:>7} {r['safe']:>6} {r['undecided']:>6}", flush=True)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sizes", nargs="*", type=int, default=[10, 20, 30, 50, 80])
+    ap.add_argument("--workers", default="auto", help="comma-separated worker counts, or 'auto' (default)")
+    a = ap.parse_args(argv)
+    counts = a.workers.split(",")
+    print(f"{'size':>7} {'free':>6} {'workers':>7} {'time s':>8} {'ratio':>6} {'prop s':>8} {'main MiB':>9} "
+          f"{'worker MiB':>10} {'unsafe':>7} {'safe':>6} {'undec':>6}", flush=True)
+    for n in a.sizes:
+        first = None
+        for w in counts:
+            out = subprocess.run([sys.executable, "-c", CHILD, str(n), w], capture_output=True, text=True, check=True).stdout
+            r = json.loads(out.strip().splitlines()[-1])
+            first = first or r["seconds"]
+            print(f"{n:>3}x{n:<3} {r['free']:>6} {w:>7} {r['seconds']:>8.1f} {r['seconds'] / first:>6.2f} "
+                  f"{r['propagation_s']:>8.1f} {r['peak_mib']:>9.0f} {r['worker_peak_mib']:>10.0f} "
+                  f"{r['unsafe']:>7} {r['safe']:>6} {r['undecided']:>6}", flush=True)
 
 
 if __name__ == "__main__":

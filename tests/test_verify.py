@@ -158,6 +158,9 @@ def test_cli_verify(tmp_path, capsys):
     assert "unsafe:    2 of 2 free cells" in text
     assert (out / "report.json").exists()
     assert main(["verify", "examples/corridor.json", "--out", str(out), "--quiet", "--tol", "0.125", "--fail-on-unsafe"]) == 1
+    assert main(["verify", "examples/corridor.json", "--out", str(out), "--quiet", "--tol", "0.125", "--workers", "2",
+                 "--no-html"]) == 0
+    assert main(["verify", "examples/corridor.json", "--out", str(out), "--quiet", "--workers", "0"]) == 2
     assert main(["verify", "no-such-file.json", "--out", str(out), "--quiet"]) == 2
     assert main(["verify", "examples/corridor.json", "--out", str(out), "--tol", "3"]) == 2
     err = capsys.readouterr().err
@@ -191,3 +194,80 @@ def test_chords_move_the_way_the_propagation_assumes():
                 assert moved * direction > 0, (side, c.turn[m], s[row], math.degrees(th[row]))
                 chords += 1
     assert chords > 1000
+
+
+def _without_times(doc):
+    if isinstance(doc, dict):
+        return {k: _without_times(v) for k, v in doc.items() if k != "seconds"}
+    if isinstance(doc, list):
+        return [_without_times(v) for v in doc]
+    return doc
+
+
+def test_workers_do_not_change_the_result():
+    """Images of cells mapped in worker processes (with neighbours mapped ahead), samples classified
+    in interleaved chunks: the same report as in one process, statistics included."""
+    sc = load_scenario("examples/smooth-10x10.json")
+    st = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=128)
+    one = verify(sc, st, workers=1)
+    two = verify(sc, st, workers=2)
+    assert len(one.unsafe_cells()) > 20 and one.stats["samples_classified"] >= 2 * 4096  # both paths are used
+    assert _without_times(two.to_dict()) == _without_times(one.to_dict())
+
+
+def test_workers_are_checked(monkeypatch):
+    sc = load_scenario("examples/corridor.json")
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(InputError):
+            verify(sc, FAST, workers=bad)
+    monkeypatch.setenv("VFEXACT_WORKERS", "two")
+    with pytest.raises(InputError, match="VFEXACT_WORKERS"):
+        verify(sc, FAST)
+    monkeypatch.setenv("VFEXACT_WORKERS", "1")
+    assert verify(sc, FAST).cell_status(0, 0) == "unsafe"
+
+
+@pytest.mark.parametrize("d", ["10", "2.5", "0.3"])
+def test_vectorised_cell_lookup_matches_exact_arithmetic(d):
+    """The vectorised lookup of interior points gives the cell and the tightest enclosures of the
+    cell-local coordinates that exact rational arithmetic gives, and leaves every point near a grid
+    line (or outside the map, or in no free cell) to the exact path."""
+    from fractions import Fraction
+
+    from vfexact import verify as V
+
+    sc = smooth(6, 5, seed=2, d=float(d), r=float(d), obstacle_fraction=0.2, outside="exit")
+    dq = Fraction(d)
+    F = V._Follower(V._Propagator(V._Layout(sc, FAST)))
+    rng = np.random.default_rng(4)
+    n = 20_000
+    df = float(dq)
+    pts = np.column_stack([rng.uniform(-df, 7 * df, n), rng.uniform(-df, 6 * df, n), rng.uniform(-4, 4, n)])
+    on = np.round(pts[:2000, :2] / df) * df
+    pts[:1000, 0] = on[:1000, 0]  # on grid lines
+    pts[1000:2000, 1] = np.nextafter(on[1000:2000, 1], np.inf)  # one ulp beside them
+    fast = F._interior_fast(pts)
+    if Fraction(df) != dq:
+        assert fast is None  # 0.3 is not a float: everything takes the exact path
+        return
+    rows, k, xe, ye = fast
+    assert 0.25 * n < len(rows) < n
+    taken = set(rows.tolist())
+    T = F.L.T
+    for r in range(n):
+        fx, fy = Fraction(pts[r, 0]), Fraction(pts[r, 1])
+        i, j = math.floor(fx / dq), math.floor(fy / dq)
+        interior = fx != i * dq and fy != j * dq and (i, j) in T.index
+        if r not in taken:
+            continue
+        assert interior
+    for t, r in enumerate(rows.tolist()):
+        fx, fy = Fraction(pts[r, 0]), Fraction(pts[r, 1])
+        i, j = math.floor(fx / dq), math.floor(fy / dq)
+        assert T.index[(i, j)] == k[t]
+        assert tuple(xe[t]) == V._enclose(fx - i * dq) and tuple(ye[t]) == V._enclose(fy - j * dq)
+    # and classify answers the same with or without the vectorised lookup
+    sub = pts[np.isin(np.arange(n), rows)][:3000]
+    with_fast = F.classify(sub, 40)
+    F._d_float = None
+    assert (F.classify(sub, 40) == with_fast).all()

@@ -202,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="seed of the Monte Carlo samples (default 0)")
     ver.add_argument("--no-html", action="store_true",
                      help="write report.json only: no report.html, no figures, no Monte Carlo run")
+    ver.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                     help="processes for the propagation and the samples (default: $VFEXACT_WORKERS, else "
+                          "every usable CPU on maps of 150 free cells or more); the report does not depend on it")
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
@@ -448,13 +451,14 @@ def _verify_text(path: str, scenario: Scenario, res: Any, report: str, html: str
     return "\n".join(lines) + "\n"
 
 
-def run_verify(scenario: Scenario, tol: float | None, *, label: str, quiet: bool, err: TextIO, **settings):
+def run_verify(scenario: Scenario, tol: float | None, *, label: str, quiet: bool, err: TextIO,
+               workers: int | None = None, **settings):
     """``verify`` with the settings of ``--tol`` (and ``settings``), behind a progress bar on ``err``."""
     from .verify import VerifySettings, verify
 
     st = VerifySettings.from_tolerance(tol, **settings) if tol is not None else VerifySettings(**settings)
     with progress_bar(label, enabled=not quiet, stream=err) as update:
-        return verify(scenario, st, progress=lambda stage, done, total: update(done, total))
+        return verify(scenario, st, progress=lambda stage, done, total: update(done, total), workers=workers)
 
 
 def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
@@ -467,7 +471,7 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
-    res = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err, **kw)
+    res = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err, workers=args.workers, **kw)
     report = outdir / "report.json"
     res.to_json(report, scenario_path=args.scenario)
     html, mc = None, None

@@ -60,9 +60,11 @@ touch the obstacle; otherwise *undecided* (never reported safe).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
@@ -312,6 +314,12 @@ def _vertex(i, j, side: Side, end: int) -> tuple[int, int]:
 # -- edges: enclosed images of every box -------------------------------------------------------------
 
 
+#: storage types of the edge arrays (the edges of every mapped border are kept: most of verify's memory).
+#: Box indices stay 32-bit, so that sums and products of them (box counts of a range) cannot overflow.
+_EDGE_DTYPES = {"src": np.int32, "group": np.int8, "code": np.int8, "tgt": np.int32, "hidx": np.int8,
+                "k0": np.int32, "k1": np.int32, "t0": np.int32, "t1": np.int32}
+
+
 @dataclass
 class _Edges:
     src: np.ndarray
@@ -369,6 +377,87 @@ def _index_range(edges: np.ndarray, lo: np.ndarray, hi: np.ndarray):
 _CHORD_DIRECTION = {Side.S: (-1, 1), Side.N: (1, -1), Side.W: (1, -1), Side.E: (-1, 1)}
 
 
+# -- worker processes -------------------------------------------------------------------------------
+
+#: fewest cells (images) or points (classify) worth sending to a worker process
+_MIN_CHUNK_CELLS = 8
+_MIN_CHUNK_POINTS = 4096
+#: what forked workers compute with: the parent's propagator, inherited at fork time
+_FORKED: dict = {}
+
+
+def _usable_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _resolve_workers(workers: int | None, n_cells: int) -> int:
+    if workers is None:
+        env = os.environ.get("VFEXACT_WORKERS")
+        if env:
+            try:
+                workers = int(env)
+            except ValueError:
+                raise InputError(f"VFEXACT_WORKERS must be a positive integer, got {env!r}") from None
+        else:
+            # small maps are faster in one process than the fork and the transfer of the results
+            return min(_usable_cpus(), 8) if n_cells >= 150 else 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    return workers
+
+
+class _Pool:
+    """Forked worker processes that see the parent's propagator as it was when they started.
+
+    Only where the ``fork`` start method exists; elsewhere :func:`_open_pool` gives ``None`` and
+    everything runs in the calling process.  Results do not depend on the split: every cell's
+    images and every configuration's verdict are computed independently of the others.
+    """
+
+    def __init__(self, prop: "_Propagator", workers: int):
+        import multiprocessing as mp
+
+        _FORKED["prop"] = prop
+        self.workers = workers
+        self._pool = mp.get_context("fork").Pool(workers)
+
+    def map(self, fn, chunks):
+        return self._pool.map(fn, chunks, chunksize=1)
+
+    def close(self):
+        self._pool.close()
+        self._pool.join()
+        _FORKED.pop("prop", None)
+
+    def terminate(self):
+        self._pool.terminate()
+        self._pool.join()
+        _FORKED.pop("prop", None)
+
+
+def _open_pool(prop: "_Propagator", workers: int) -> "_Pool | None":
+    import multiprocessing as mp
+
+    if workers < 2 or "fork" not in mp.get_all_start_methods():
+        return None
+    return _Pool(prop, workers)
+
+
+def _pool_images(cells: list[int]):
+    P = _FORKED["prop"]
+    P.edges, P.counts = {}, {}
+    P._images(cells)
+    return P.edges, P.counts
+
+
+def _pool_classify(args):
+    points, max_crossings = args
+    return _Follower(_FORKED["prop"]).classify(points, max_crossings)
+
+
 class _Propagator:
     def __init__(self, L: _Layout, progress: Callable | None = None):
         self.L = L
@@ -377,15 +466,54 @@ class _Propagator:
         self.S1o = np.zeros((L.nb, 2, st.line_boxes), dtype=bool)
         self.S2i = np.zeros_like(self.S2o)
         self.S1i = np.zeros_like(self.S1o)
+        # summed-area tables of the sets (2-D) and prefix sums along the lines (1-D), kept up to date
+        # by _store: the box count of any exit range is then four (two) lookups
+        self.sums = {
+            which: (np.zeros((L.nb, st.s_boxes + 1, st.heading_boxes + 1), dtype=np.int32),
+                    np.zeros((L.nb, 2, st.line_boxes + 1), dtype=np.int32))
+            for which in ("outer", "inner")
+        }
         self.edges: dict[int, _Edges] = {}
+        # per mapped border: (rows mapped, candidates); cells the propagation asked for
+        self.counts: dict[int, tuple[int, int]] = {}
+        self.needed: set[int] = set()
         self.stats = {"rounds_outer": 0, "rounds_inner": 0, "cell_evaluations": 0, "boxes_mapped": 0, "candidates": 0}
+        # boxes_mapped and candidates: filled in from the needed cells (mapped_stats)
         self.progress = progress
+        self.pool: _Pool | None = None
 
     # ---- images
     def ensure(self, cells: Iterable[int]):
+        cells = list(cells)
+        self.needed.update(cells)
         todo = [k for k in cells if 4 * k not in self.edges]
         if not todo:
             return
+        pool = self.pool
+        if pool is not None:
+            # with workers, also the free neighbours: the cells a change of these sets will wake next.
+            # A cell mapped ahead and never needed costs time only: statistics and checks count the
+            # needed cells, so the result is the same as without workers.
+            ahead = set()
+            for k in todo:
+                ahead.update(int(b) // 4 for b in self.L.target_bid[k] if b >= 0)
+            todo += sorted(c for c in ahead - set(todo) if 4 * c not in self.edges)
+        if pool is not None and len(todo) >= 2 * _MIN_CHUNK_CELLS:
+            # the images of one cell do not depend on the others: the same edges in any split
+            n = min(pool.workers, len(todo) // _MIN_CHUNK_CELLS)
+            for edges, counts in pool.map(_pool_images, [todo[w::n] for w in range(n)]):
+                self.edges.update(edges)
+                self.counts.update(counts)
+            return
+        self._images(todo)
+
+    def mapped_stats(self) -> dict:
+        """Cells, rows and candidates mapped for the needed cells (what the propagation used)."""
+        rows = sum(self.counts[4 * k + a][0] for k in self.needed for a in range(4))
+        cands = sum(self.counts[4 * k + a][1] for k in self.needed for a in range(4))
+        return {"cells_mapped": len(self.needed), "boxes_mapped": rows, "candidates": cands}
+
+    def _images(self, todo: list[int]):
         for a, side in enumerate(SIDES):
             bids = [4 * k + a for k in todo]
             self._compute(side, bids)
@@ -408,24 +536,34 @@ class _Propagator:
         src2 = bk * nh + bt
         sub_lo, sub_hi = s_sub[bk, bu], s_sub[bk, bu + 1]
         # 1-D rows
-        r_bid, r_loc, r_lo, r_hi, r_h = [], [], [], [], []
-        for bid in bids:
+        r_bid, r_bi, r_loc, r_lo, r_hi, r_h, r_hidx = [], [], [], [], [], [], []
+        for n_b, bid in enumerate(bids):
             for hidx, h in enumerate(L.heads[bid]):
                 r_bid.append(np.full(nl, bid))
+                r_bi.append(np.full(nl, n_b))
                 r_loc.append(n2 + hidx * nl + np.arange(nl))
                 r_lo.append(L.line_edges[:-1])
                 r_hi.append(L.line_edges[1:])
                 r_h.extend([h] * nl)
+                r_hidx.append(np.full(nl, hidx))
         if r_bid:
             bid1 = np.concatenate(r_bid)
             loc1 = np.concatenate(r_loc)
-            c1 = E.border_candidates(T, side, bid1 // 4, np.concatenate(r_lo), np.concatenate(r_hi), exact=r_h)
+            hidx1 = np.concatenate(r_hidx)
+            # the layout's tables of the exact headings: radian enclosures and turn masks
+            info = (L.head_lo[bid1, hidx1], L.head_hi[bid1, hidx1], L.head_mask[bid1, hidx1])
+            c1 = E.border_candidates(T, side, bid1 // 4, np.concatenate(r_lo), np.concatenate(r_hi), exact=r_h,
+                                     exact_info=info)
         else:
             bid1 = np.zeros(0, dtype=np.int64)
             loc1 = np.zeros(0, dtype=np.int64)
             c1 = E.Candidates.empty()
-        self.stats["boxes_mapped"] += len(bid2) + len(bid1)
-        self.stats["candidates"] += len(c2) + len(c1)
+        # rows and candidates per border (the statistics count only the cells the propagation needed)
+        bi1 = np.concatenate(r_bi) if r_bi else np.zeros(0, dtype=np.int64)
+        n_rows = np.bincount(bi, minlength=len(bids)) + np.bincount(bi1, minlength=len(bids))
+        n_cands = np.bincount(bi[c2.row], minlength=len(bids)) + np.bincount(bi1[c1.row], minlength=len(bids))
+        for b, nr, ncd in zip(bids, n_rows.tolist(), n_cands.tolist()):
+            self.counts[int(b)] = (nr, ncd)
         parts = {bid: [] for bid in bids}
         src_s = {False: (sub_lo, sub_hi)}
         if r_bid:
@@ -464,7 +602,8 @@ class _Propagator:
                 extra = {"src": missing, "group": z, "code": z + T_UNKNOWN, "tgt": z - 1, "hidx": z, "k0": z, "k1": z, "t0": z, "t1": z}
                 cat = {key: np.concatenate([cat[key], extra[key]]) for key in extra}
             order = np.argsort(cat["src"], kind="stable")
-            self.edges[bid] = _Edges(**{key: cat[key][order] for key in cat if key != "bid"}, or_box=or_box)
+            self.edges[bid] = _Edges(**{key: cat[key][order].astype(_EDGE_DTYPES[key]) for key in cat if key != "bid"},
+                                     or_box=or_box)
 
     def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads, src_s):
         """Translate candidates into edges: exit border and box ranges, or a sink.
@@ -570,41 +709,36 @@ class _Propagator:
         return out
 
     # ---- evaluation of one border's boxes against the current sets
-    def _edge_counts(self, ed: _Edges, S2, S1):
-        L, st = self.L, self.L.st
+    def _edge_counts(self, ed: _Edges, which: str):
+        """Per edge: how many boxes of its exit range are in the ``which`` sets, and how many it has."""
+        sat, pre = self.sums[which]
         n = len(ed.src)
         cnt = np.zeros(n, dtype=np.int64)
         area = np.ones(n, dtype=np.int64)
         r2 = np.nonzero(ed.code == T_RECT2)[0]
         if len(r2):
             tg = ed.tgt[r2]
-            ut, pos = np.unique(tg, return_inverse=True)
-            sat = np.zeros((len(ut), st.s_boxes + 1, st.heading_boxes + 1), dtype=np.int64)
-            sat[:, 1:, 1:] = S2[ut].cumsum(axis=1).cumsum(axis=2)
             a0, a1, b0, b1 = ed.k0[r2], ed.k1[r2] + 1, ed.t0[r2], ed.t1[r2] + 1
-            cnt[r2] = sat[pos, a1, b1] - sat[pos, a0, b1] - sat[pos, a1, b0] + sat[pos, a0, b0]
+            cnt[r2] = sat[tg, a1, b1] - sat[tg, a0, b1] - sat[tg, a1, b0] + sat[tg, a0, b0]
             area[r2] = (a1 - a0) * (b1 - b0)
         r1 = np.nonzero(ed.code == T_RECT1)[0]
         if len(r1):
             tg = ed.tgt[r1]
-            ut, pos = np.unique(tg, return_inverse=True)
-            pre = np.zeros((len(ut), 2, st.line_boxes + 1), dtype=np.int64)
-            pre[:, :, 1:] = S1[ut].cumsum(axis=2)
             h = ed.hidx[r1]
-            cnt[r1] = pre[pos, h, ed.k1[r1] + 1] - pre[pos, h, ed.k0[r1]]
+            cnt[r1] = pre[tg, h, ed.k1[r1] + 1] - pre[tg, h, ed.k0[r1]]
             area[r1] = ed.k1[r1] + 1 - ed.k0[r1]
         return cnt, area
 
     def _eval_outer(self, bid: int) -> np.ndarray:
         ed = self.edges[bid]
-        cnt, _ = self._edge_counts(ed, self.S2o, self.S1o)
+        cnt, _ = self._edge_counts(ed, "outer")
         hit = (ed.code == T_UNSAFE) | (ed.code == T_UNKNOWN) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt > 0))
         nbox = self.L.nbox()
         return np.bincount(ed.src[hit], minlength=nbox) > 0
 
     def _eval_inner(self, bid: int) -> np.ndarray:
         ed = self.edges[bid]
-        cnt, area = self._edge_counts(ed, self.S2i, self.S1i)
+        cnt, area = self._edge_counts(ed, "inner")
         ok = (ed.code == T_UNSAFE) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt == area))
         real = ed.group != GROUP_VERTEX
         nbox = self.L.nbox()
@@ -621,8 +755,9 @@ class _Propagator:
             inner = out
         return inner
 
-    def _store(self, bid: int, flat: np.ndarray, S2, S1) -> bool:
+    def _store(self, bid: int, flat: np.ndarray, which: str) -> bool:
         st = self.L.st
+        S2, S1 = (self.S2o, self.S1o) if which == "outer" else (self.S2i, self.S1i)
         n2 = st.s_boxes * st.heading_boxes
         new2 = flat[:n2].reshape(st.s_boxes, st.heading_boxes)
         new1 = flat[n2:].reshape(2, st.line_boxes)
@@ -630,6 +765,9 @@ class _Propagator:
         if grew:
             S2[bid] |= new2
             S1[bid] |= new1
+            sat, pre = self.sums[which]
+            sat[bid, 1:, 1:] = S2[bid].cumsum(axis=0).cumsum(axis=1)
+            pre[bid, :, 1:] = S1[bid].cumsum(axis=1)
         return grew
 
     def _upstream(self, bid: int) -> int | None:
@@ -641,7 +779,6 @@ class _Propagator:
         return L.T.index.get((i + di, j + dj))
 
     def run(self, which: str, seeds: set[int]):
-        S2, S1 = (self.S2o, self.S1o) if which == "outer" else (self.S2i, self.S1i)
         ev = self._eval_outer if which == "outer" else self._eval_inner
         work = set(seeds)
         rounds = 0
@@ -654,17 +791,17 @@ class _Propagator:
                 self.stats["cell_evaluations"] += 1
                 for a in range(4):
                     bid = 4 * k + a
-                    if self._store(bid, ev(bid), S2, S1):
+                    if self._store(bid, ev(bid), which):
                         u = self._upstream(bid)
                         if u is not None:
                             work.add(u)
             if self.progress:
-                self.progress(which, rounds, len(self.edges) // 4, len(work))
+                self.progress(which, rounds, len(self.needed), len(work))
         self.stats["rounds_" + which] = rounds
 
     def check_inductive(self) -> bool:
         """Re-evaluate every mapped border: the outer sets must not grow (Obs ∪ pre(O) ⊆ O)."""
-        for bid in sorted(self.edges):
+        for bid in sorted(b for b in self.edges if b // 4 in self.needed):
             new = self._eval_outer(bid)
             st = self.L.st
             n2 = st.s_boxes * st.heading_boxes
@@ -675,7 +812,7 @@ class _Propagator:
         # borders never mapped: all their exits lead to empty outer sets and touch nothing
         L = self.L
         for k in range(L.nc):
-            if 4 * k in self.edges:
+            if k in self.needed:
                 continue
             if L.touches[k]:
                 return False
@@ -801,10 +938,70 @@ def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi):
     return np.array(keep, dtype=np.int64), hull
 
 
+def _two_diff(a: np.ndarray, b: np.ndarray):
+    """``a - b`` rounded to nearest and its exact rounding error (Knuth's TwoSum, exact without overflow)."""
+    s = a - b
+    bv = s - a
+    av = s - bv
+    err = (a - av) - (b + bv)
+    return s, err
+
+
 class _Follower:
     def __init__(self, prop: _Propagator):
         self.P = prop
         self.L = prop.L
+        sc, T = self.L.sc, self.L.T
+        # free-cell index per grid cell (-1: not free), for the vectorised interior lookup
+        self._kgrid = np.full((sc.nx, sc.ny), -1, dtype=np.int64)
+        for (i, j), k in T.index.items():
+            self._kgrid[i, j] = k
+        # i * d is exact in float for every grid index when d is a float M * 2**e with |M| * n < 2**53
+        d = T.d_exact
+        df = float(d)
+        self._d_float = None
+        if Fraction(df) == d and df > 0:
+            mant = Fraction(df)
+            while mant.denominator > 1:
+                mant *= 2
+            while mant.numerator % 2 == 0:
+                mant /= 2
+            if abs(mant.numerator) * (max(sc.nx, sc.ny) + 2) < 2**53:
+                self._d_float = df
+
+    def _interior_fast(self, pts: np.ndarray):
+        """The rows of ``pts`` that lie clearly inside a free cell, with their cell and local coordinates.
+
+        Returns ``(rows, k, x_enc, y_enc)`` (``*_enc``: (n, 2) tightest float enclosures of ``x - i d``,
+        ``y - j d``, as ``_enclose`` gives them), or ``None`` when ``d`` does not allow it.  Every other
+        row (near a grid line, outside the map, not in a free cell) is left to the exact per-point path.
+        """
+        df = self._d_float
+        if df is None or not len(pts):
+            return None
+        x, y = pts[:, 0], pts[:, 1]
+        i = np.floor(x / df)
+        j = np.floor(y / df)
+        nx, ny = self._kgrid.shape
+        ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        i = np.where(ok, i, 0.0)
+        j = np.where(ok, j, 0.0)
+        # i * df is exact (see __init__); the difference and its error are exact by TwoSum
+        sx, ex = _two_diff(x, i * df)
+        sy, ey = _two_diff(y, j * df)
+        margin = 1e-9 * df
+        ok &= (sx > margin) & (sx < df - margin) & (sy > margin) & (sy < df - margin)
+        ii, jj = i.astype(np.int64), j.astype(np.int64)
+        k = np.where(ok, self._kgrid[ii, jj], -1)
+        ok &= k >= 0
+        rows = np.nonzero(ok)[0]
+
+        def enc(s_, e_):
+            lo = np.where(e_ < 0, np.nextafter(s_, -np.inf), s_)
+            hi = np.where(e_ > 0, np.nextafter(s_, np.inf), s_)
+            return np.stack([lo, hi], axis=1)
+
+        return rows, k[rows], enc(sx[rows], ex[rows]), enc(sy[rows], ey[rows])
 
     # -- the border sets at a row's enclosure
     def _lookup(self, br: _Branches):
@@ -1033,7 +1230,14 @@ class _Follower:
         d = T.d_exact
         interior = {"row": [], "k": [], "x": [], "y": [], "th": []}
         border = {f: [] for f in _Branches.FIELDS}
-        for r in range(n):
+        fast = self._interior_fast(pts)
+        if fast is not None:
+            f_rows, f_k, f_x, f_y = fast
+            slow_rows = np.setdiff1d(np.arange(n), f_rows, assume_unique=True)
+        else:
+            slow_rows = range(n)
+        for r in slow_rows:
+            r = int(r)
             x, y, th = (float(v) for v in pts[r])
             fx, fy = Fraction(x), Fraction(y)
             i, j = math.floor(fx / d), math.floor(fy / d)
@@ -1092,20 +1296,29 @@ class _Follower:
             border["h_hi"].append(h_hi_)
             border["hidx"].append(-1)
         starts = []
-        if interior["row"]:
-            rows = np.asarray(interior["row"], dtype=np.int64)
-            k = np.asarray(interior["k"], dtype=np.int64)
-            # cell-local coordinates: the subtraction above is exact in Fractions; enclose the float
-            xs = np.asarray(interior["x"])
-            ys = np.asarray(interior["y"])
-            cands, und = E.interior_candidates(T, k, xs[:, 0], ys[:, 0], np.asarray(interior["th"]), xs[:, 1], ys[:, 1])
+        rows = np.asarray(interior["row"], dtype=np.int64)
+        k = np.asarray(interior["k"], dtype=np.int64)
+        # cell-local coordinates: the subtraction above is exact in Fractions; enclose the float
+        xs = np.asarray(interior["x"], dtype=float).reshape(-1, 2)
+        ys = np.asarray(interior["y"], dtype=float).reshape(-1, 2)
+        ths = np.asarray(interior["th"], dtype=float)
+        if fast is not None and len(f_rows):
+            rows = np.concatenate([rows, f_rows])
+            k = np.concatenate([k, f_k])
+            xs = np.concatenate([xs, f_x])
+            ys = np.concatenate([ys, f_y])
+            ths = np.concatenate([ths, pts[f_rows, 2]])
+            order = np.argsort(rows, kind="stable")
+            rows, k, xs, ys, ths = rows[order], k[order], xs[order], ys[order], ths[order]
+        if len(rows):
+            cands, und = E.interior_candidates(T, k, xs[:, 0], ys[:, 0], ths, xs[:, 1], ys[:, 1])
             for r in rows[und]:
                 tree.value[int(r)] = _UNDECIDED
             code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, None, None)
             or_rows = np.zeros(len(rows), dtype=bool)
             if T.tie is Tie.BOTH:
-                or_rows = np.array([float(t) == 0.0 and T.turns_exact(int(kk), Fraction(0)) == (E.TURN_L, E.TURN_R)
-                                    for kk, t in zip(k, interior["th"])], dtype=bool)
+                for r0 in np.nonzero(ths == 0.0)[0]:
+                    or_rows[r0] = T.turns_exact(int(k[r0]), Fraction(0)) == (E.TURN_L, E.TURN_R)
             starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows) if len(cands) else _Branches.make([]))
             # rows without candidates that were not undecided cannot occur; _expand marks them undecided
         if border["node"]:
@@ -1170,6 +1383,7 @@ def _beta_quantile(a: float, b: float, q: float) -> float:
     return lo, hi
 
 
+@functools.lru_cache(maxsize=4096)
 def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
     """Two-sided Clopper–Pearson interval for ``k`` successes in ``n`` trials (rounded outward)."""
     if n == 0:
@@ -1498,10 +1712,35 @@ def _sha256_scenario(sc: Scenario) -> str:
     return hashlib.sha256(sc.to_json().encode("utf-8")).hexdigest()
 
 
-def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None) -> VerifyResult:
+def _classify_parallel(P: _Propagator, F: "_Follower", pts: np.ndarray, max_crossings: int, workers: int) -> np.ndarray:
+    """``F.classify(pts)``, split over ``workers`` forked processes when there are enough points."""
+    if not len(pts):
+        return np.zeros(0, dtype=np.int64)
+    n = min(workers, len(pts) // _MIN_CHUNK_POINTS)
+    pool = _open_pool(P, n) if n >= 2 else None
+    if pool is None:
+        return F.classify(pts, max_crossings)
+    try:
+        # interleaved, so that every worker gets a share of every cell's samples
+        res = pool.map(_pool_classify, [(pts[w::n], max_crossings) for w in range(n)])
+    except BaseException:
+        pool.terminate()
+        raise
+    pool.close()
+    out = np.empty(len(pts), dtype=np.int64)
+    for w in range(n):
+        out[w::n] = res[w]
+    return out
+
+
+def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None,
+           workers: int | None = None) -> VerifyResult:
     """Compute the certified border sets of ``scenario`` and a verdict per free cell (module docstring).
 
-    ``progress``, if given, is called as ``progress(stage, done, total)``.
+    ``progress``, if given, is called as ``progress(stage, done, total)``.  ``workers``: processes
+    for the images of the cells and the classification of the samples (``None``: the
+    ``VFEXACT_WORKERS`` environment variable if set, else every usable CPU on maps of 150 free
+    cells or more and one process below).  The result does not depend on it.
     """
     from .sim import Outcome, simulate
 
@@ -1519,8 +1758,19 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
 
     P = _Propagator(L, prog_prop)
     seeds = {k for k in range(L.nc) if L.touches[k]}
-    P.run("outer", seeds)
-    P.run("inner", seeds)
+    n_workers = _resolve_workers(workers, L.nc)
+    P.pool = _open_pool(P, n_workers)
+    try:
+        P.run("outer", seeds)
+        P.run("inner", seeds)
+    except BaseException:
+        if P.pool is not None:
+            P.pool.terminate()
+        raise
+    finally:
+        pool, P.pool = P.pool, None
+    if pool is not None:
+        pool.close()
     inductive = P.check_inductive()
     if not inductive:  # pragma: no cover - a failure of the construction, never of the input
         raise AssertionError("the outer sets are not inductive; refusing to report")
@@ -1551,7 +1801,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     pcell = np.concatenate(sample_cell) if sample_cell else np.zeros(0, dtype=np.int64)
     if progress:
         progress("classify samples", 0, len(pts))
-    codes = F.classify(pts, st.max_crossings) if len(pts) else np.zeros(0, dtype=np.int64)
+    codes = _classify_parallel(P, F, pts, st.max_crossings, n_workers)
     if progress:
         progress("classify samples", len(pts), len(pts))
     # witness candidates
@@ -1563,7 +1813,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
             wc_cell.append(k)
     wpts = np.asarray(wc_rows, dtype=float).reshape(-1, 3)
     wcell = np.asarray(wc_cell, dtype=np.int64)
-    wcodes = F.classify(wpts, st.max_crossings) if len(wpts) else np.zeros(0, dtype=np.int64)
+    wcodes = _classify_parallel(P, F, wpts, st.max_crossings, n_workers)
     # witnesses: certified candidates, confirmed by the 50-digit simulator
     n_confirm_fail = 0
     witnesses: dict[int, Witness] = {}
@@ -1664,10 +1914,10 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
                       if wit is None else "a certified witness was not confirmed by the 50-digit simulator")
         cells[(i, j)] = CellReport((i, j), status, reason, frac, samples, wit)
     stats = dict(P.stats)
+    stats.update(P.mapped_stats())
     stats.update({
         "free_cells": L.nc,
         "directed_borders": L.nb,
-        "cells_mapped": len(P.edges) // 4,
         "boxes_outer": int(P.S2o.sum()), "boxes_inner": int(P.S2i.sum()),
         "segments_outer": int(P.S1o.sum()), "segments_inner": int(P.S1i.sum()),
         "samples_classified": int(len(pts)), "samples_undecided": int((codes == _UNDECIDED).sum()),

@@ -332,6 +332,28 @@ class _Edges:
     t0: np.ndarray
     t1: np.ndarray
     or_box: np.ndarray  # per box of the source border: tie under "both" on an exact line
+    # the rows are ordered: RECT2 edges [0, n_r2), then RECT1 edges [n_r2, n_rect), then the sinks.
+    # The sinks' part of an evaluation never changes and is kept per box:
+    n_r2: int = 0
+    n_rect: int = 0
+    outer_base: np.ndarray | None = None  # an edge into the obstacle, or unknown
+    inner_open: np.ndarray | None = None  # has edges, and none into a safe sink or unknown
+
+    @staticmethod
+    def build(cat: dict, or_box: np.ndarray, nbox: int) -> "_Edges":
+        code, src = cat["code"], cat["src"]
+        rank = np.where(code == T_RECT2, 0, np.where(code == T_RECT1, 1, 2))
+        order = np.lexsort((src, rank))
+        arrs = {key: cat[key][order].astype(_EDGE_DTYPES[key]) for key in _EDGE_DTYPES}
+        n_r2 = int((rank == 0).sum())
+        n_rect = n_r2 + int((rank == 1).sum())
+        code_s, src_s = arrs["code"][n_rect:], arrs["src"][n_rect:]
+        real = arrs["group"][n_rect:] != GROUP_VERTEX
+        outer_base = np.bincount(src_s[(code_s == T_UNSAFE) | (code_s == T_UNKNOWN)], minlength=nbox) > 0
+        have = np.bincount(arrs["src"][:n_rect], minlength=nbox) + np.bincount(src_s[real], minlength=nbox)
+        bad = np.bincount(src_s[real & (code_s != T_UNSAFE)], minlength=nbox)
+        return _Edges(**arrs, or_box=or_box, n_r2=n_r2, n_rect=n_rect, outer_base=outer_base,
+                      inner_open=(have > 0) & (bad == 0))
 
 
 def _into_range(lo: np.ndarray, hi: np.ndarray, base: float):
@@ -601,9 +623,7 @@ class _Propagator:
                 z = np.zeros(len(missing), dtype=np.int64)
                 extra = {"src": missing, "group": z, "code": z + T_UNKNOWN, "tgt": z - 1, "hidx": z, "k0": z, "k1": z, "t0": z, "t1": z}
                 cat = {key: np.concatenate([cat[key], extra[key]]) for key in extra}
-            order = np.argsort(cat["src"], kind="stable")
-            self.edges[bid] = _Edges(**{key: cat[key][order].astype(_EDGE_DTYPES[key]) for key in cat if key != "bid"},
-                                     or_box=or_box)
+            self.edges[bid] = _Edges.build(cat, or_box, nbox)
 
     def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads, src_s):
         """Translate candidates into edges: exit border and box ranges, or a sink.
@@ -710,42 +730,40 @@ class _Propagator:
 
     # ---- evaluation of one border's boxes against the current sets
     def _edge_counts(self, ed: _Edges, which: str):
-        """Per edge: how many boxes of its exit range are in the ``which`` sets, and how many it has."""
+        """Per RECT edge (rows ``[0, n_rect)``): how many boxes of its exit range are in the ``which``
+        sets, and how many it has."""
         sat, pre = self.sums[which]
-        n = len(ed.src)
-        cnt = np.zeros(n, dtype=np.int64)
-        area = np.ones(n, dtype=np.int64)
-        r2 = np.nonzero(ed.code == T_RECT2)[0]
-        if len(r2):
-            tg = ed.tgt[r2]
-            a0, a1, b0, b1 = ed.k0[r2], ed.k1[r2] + 1, ed.t0[r2], ed.t1[r2] + 1
-            cnt[r2] = sat[tg, a1, b1] - sat[tg, a0, b1] - sat[tg, a1, b0] + sat[tg, a0, b0]
-            area[r2] = (a1 - a0) * (b1 - b0)
-        r1 = np.nonzero(ed.code == T_RECT1)[0]
-        if len(r1):
-            tg = ed.tgt[r1]
-            h = ed.hidx[r1]
-            cnt[r1] = pre[tg, h, ed.k1[r1] + 1] - pre[tg, h, ed.k0[r1]]
-            area[r1] = ed.k1[r1] + 1 - ed.k0[r1]
+        n2, n = ed.n_r2, ed.n_rect
+        tg = ed.tgt[:n2]
+        a0, a1, b0, b1 = ed.k0[:n2], ed.k1[:n2] + 1, ed.t0[:n2], ed.t1[:n2] + 1
+        c2 = sat[tg, a1, b1] - sat[tg, a0, b1] - sat[tg, a1, b0] + sat[tg, a0, b0]
+        tg, h, k0, k1 = ed.tgt[n2:n], ed.hidx[n2:n], ed.k0[n2:n], ed.k1[n2:n] + 1
+        c1 = pre[tg, h, k1] - pre[tg, h, k0]
+        cnt = np.concatenate([c2, c1])
+        area = np.concatenate([(a1 - a0) * (b1 - b0), k1 - k0])
         return cnt, area
 
     def _eval_outer(self, bid: int) -> np.ndarray:
+        """Boxes with an edge into the obstacle, unknown, or meeting the outer sets."""
         ed = self.edges[bid]
         cnt, _ = self._edge_counts(ed, "outer")
-        hit = (ed.code == T_UNSAFE) | (ed.code == T_UNKNOWN) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt > 0))
-        nbox = self.L.nbox()
-        return np.bincount(ed.src[hit], minlength=nbox) > 0
+        hit = np.bincount(ed.src[:ed.n_rect][cnt > 0], minlength=self.L.nbox()) > 0
+        return hit | ed.outer_base
 
     def _eval_inner(self, bid: int) -> np.ndarray:
+        """Boxes with edges, all of which (all of one turn, for a tie under "both") lead into the obstacle
+        or lie inside the inner sets."""
         ed = self.edges[bid]
         cnt, area = self._edge_counts(ed, "inner")
-        ok = (ed.code == T_UNSAFE) | (((ed.code == T_RECT2) | (ed.code == T_RECT1)) & (cnt == area))
-        real = ed.group != GROUP_VERTEX
         nbox = self.L.nbox()
-        bad = np.bincount(ed.src[real & ~ok], minlength=nbox)
-        have = np.bincount(ed.src[real], minlength=nbox)
-        inner = (have > 0) & (bad == 0)
+        src_r = ed.src[:ed.n_rect]
+        inner = ed.inner_open & (np.bincount(src_r[cnt != area], minlength=nbox) == 0)
         if ed.or_box.any():
+            ok = np.ones(len(ed.src), dtype=bool)
+            ok[:ed.n_rect] = cnt == area
+            code_s = ed.code[ed.n_rect:]
+            ok[ed.n_rect:] = code_s == T_UNSAFE
+            real = ed.group != GROUP_VERTEX
             out = inner & ~ed.or_box
             for g in (E.TURN_L, E.TURN_R):
                 sel = real & (ed.group == g)
@@ -840,6 +858,8 @@ class _Tree:
         self.children: list[list[int] | None] = [None] * n
         self.value = [-1] * n
         self.root = list(range(n))
+        # cycle leaves per root: (leaf, the node whose enclosure contains the leaf's)
+        self.refs: dict[int, list[tuple[int, int]]] = {}
 
     def split(self, node: int, kind: int, m: int) -> list[int]:
         base = len(self.kind)
@@ -852,6 +872,29 @@ class _Tree:
         return self.children[node]
 
     def evaluate(self, node: int) -> int:
+        """The verdict of root ``node``.
+
+        A cycle leaf (``refs``) starts as safe, which only ever counts when every node of the tree is
+        safe (:meth:`_Follower._cycles`).  A leaf whose reference node is proved unsafe is unsafe: an
+        unsafe value never rests on a cycle leaf's tentative "safe" (safe children cannot make an AND
+        or an OR unsafe), so it holds for every configuration in the reference's enclosure, which
+        contains the leaf's.  Repeated until no leaf changes; each unsafe value so derived rests on
+        values derived before it.
+        """
+        res = self._values(node)
+        refs = self.refs.get(node)
+        while refs:
+            changed = False
+            for leaf, ref in refs:
+                if res.get(ref) == _UNSAFE and self.value[leaf] != _UNSAFE:
+                    self.value[leaf] = _UNSAFE
+                    changed = True
+            if not changed:
+                break
+            res = self._values(node)
+        return res[node]
+
+    def _values(self, node: int) -> dict[int, int]:
         stack = [(node, False)]
         res: dict[int, int] = {}
         while stack:
@@ -871,7 +914,7 @@ class _Tree:
             else:
                 v = _UNSAFE if _UNSAFE in vals else (_SAFE if all(x == _SAFE for x in vals) else _UNDECIDED)
             res[nd] = v
-        return res[node]
+        return res
 
 
 @dataclass
@@ -883,17 +926,32 @@ class _Branches:
     h_lo: np.ndarray
     h_hi: np.ndarray
     hidx: np.ndarray  # -1: numeric heading
+    # the circle the branch arrived on: turn (-1: none, e.g. after a completed turn) and an enclosure
+    # of its centre in map coordinates (NaN when there is none)
+    g: np.ndarray
+    cx_lo: np.ndarray
+    cx_hi: np.ndarray
+    cy_lo: np.ndarray
+    cy_hi: np.ndarray
 
-    FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx")
+    FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx", "g", "cx_lo", "cx_hi", "cy_lo", "cy_hi")
+    INT_FIELDS = ("node", "bid", "hidx", "g")
 
     @staticmethod
     def make(parts: list[dict]) -> "_Branches":
         parts = [p for p in parts if len(p["node"])]
         if not parts:
-            z = np.zeros(0)
-            zi = np.zeros(0, dtype=np.int64)
-            return _Branches(zi, zi, z, z, z, z, zi)
-        return _Branches(*(np.concatenate([np.asarray(p[f]) for p in parts]) for f in _Branches.FIELDS))
+            return _Branches(*(np.zeros(0, dtype=np.int64 if f in _Branches.INT_FIELDS else float) for f in _Branches.FIELDS))
+        cols = []
+        for f in _Branches.FIELDS:
+            col = []
+            for p in parts:
+                v = p.get(f)
+                if v is None:  # no circle known
+                    v = np.full(len(p["node"]), -1 if f == "g" else np.nan)
+                col.append(np.asarray(v))
+            cols.append(np.concatenate(col))
+        return _Branches(*cols)
 
     def take(self, idx) -> "_Branches":
         return _Branches(*(getattr(self, f)[idx] for f in self.FIELDS))
@@ -945,6 +1003,18 @@ def _two_diff(a: np.ndarray, b: np.ndarray):
     av = s - bv
     err = (a - av) - (b + bv)
     return s, err
+
+
+_CIRCLE_FIELDS = ("cx_lo", "cx_hi", "cy_lo", "cy_hi")
+
+
+def _circle_within(c, ref) -> bool:
+    """Whether the circle knowledge ``c`` of a branch is at least that of a recorded node ``ref``:
+    the node's subtree was followed with its centre enclosure (for its turn), so its verdict holds for
+    the configurations of its enclosure whose centre for that turn lies in it."""
+    if ref[0] < 0:
+        return True
+    return c[0] == ref[0] and ref[1] <= c[1] and c[2] <= ref[2] and ref[3] <= c[3] and c[4] <= ref[4]
 
 
 class _Follower:
@@ -1076,8 +1146,136 @@ class _Follower:
             h_lo[sub], h_hi[sub] = _into_range(h_lo[sub], h_hi[sub], L.h_edges[SIDES[aa].opposite][0])
         return code, nb, hidx, h_lo, h_hi
 
-    def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray):
-        """Attach each row's candidates to its tree node; return the continuing branches."""
+    def _entry(self, side: Side, br: "_Branches", exact: bool) -> dict:
+        """Cell-local entry point and heading enclosures of border branches (for :meth:`_circles`)."""
+        L = self.L
+        d_lo, d_hi = L.T.ops.bounds(L.T.d)
+        n = len(br)
+        zero, dlo, dhi = np.zeros(n), np.full(n, float(d_lo)), np.full(n, float(d_hi))
+        if side in (Side.W, Side.E):
+            x_lo, x_hi = (zero, zero) if side is Side.W else (dlo, dhi)
+            y_lo, y_hi = br.s_lo, br.s_hi
+        else:
+            y_lo, y_hi = (zero, zero) if side is Side.S else (dlo, dhi)
+            x_lo, x_hi = br.s_lo, br.s_hi
+        if exact:
+            th_lo, th_hi = L.head_lo[br.bid, br.hidx], L.head_hi[br.bid, br.hidx]
+        else:
+            th_lo, th_hi = br.h_lo, br.h_hi
+        return {"x_lo": x_lo, "x_hi": x_hi, "y_lo": y_lo, "y_hi": y_hi, "th_lo": th_lo, "th_hi": th_hi}
+
+    def _circles(self, cands: E.Candidates, krow: np.ndarray, code, hidx, h_lo, h_hi, ent: dict, par: dict | None) -> dict:
+        """The circle of every candidate that leaves its cell still turning, and the exit tightened by it.
+
+        A turn that does not complete in a cell leaves it on its circle, and the next cell's turn, if it
+        is in the same direction, continues on the same circle.  So the centre is carried from cell to
+        cell, as the intersection of the parent's centre (same turn only) with the centre computed from
+        the entry enclosure (``ent``: per row ``x``, ``y`` cell-local and ``th`` radians, as ``*_lo``,
+        ``*_hi``), and the exit on the side line is recomputed from the centre, intersected with the
+        kernel's exit enclosure.  Without it, the product enclosures of a trajectory that circles for
+        ever grow by orders of magnitude at each lap and never close a cycle.  Each refinement is an
+        intersection of two enclosures of the same point under the candidate's hypothesis (it is the
+        true continuation); where an intersection would be empty, the kernel's enclosure is kept.
+        ``h_lo``, ``h_hi`` are updated in place and ``cands.s_lo``, ``cands.s_hi`` replaced.
+        """
+        n = len(cands)
+        out = {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS}}
+        sel = np.nonzero((cands.kind == E.KIND_C) & (code == 3) & (hidx < 0)
+                         & np.isfinite(cands.s_lo) & np.isfinite(cands.s_hi) & np.isfinite(h_lo) & np.isfinite(h_hi))[0]
+        if not len(sel):
+            return out
+        L, T = self.L, self.L.T
+        ops = T.ops
+        row = cands.row[sel]
+        g = cands.turn[sel].astype(np.int64)
+        k = krow[row]
+        cells = np.asarray(T.cells, dtype=np.int64)[k]
+        ox = ops.value(cells[:, 0].astype(float)) * T.d
+        oy = ops.value(cells[:, 1].astype(float)) * T.d
+        px = ox + ops.interval(ent["x_lo"][row], ent["x_hi"][row])
+        py = oy + ops.interval(ent["y_lo"][row], ent["y_hi"][row])
+        th = ops.interval(ent["th_lo"][row], ent["th_hi"][row])
+        sgn = np.where(g == E.TURN_R, 1.0, -1.0)  # clockwise: centre at p + r (sin th, -cos th)
+        rs = T.r * ops.value(sgn)
+        cx = px + rs * ops.sin(th)
+        cy = py - rs * ops.cos(th)
+        cx_lo, cx_hi = ops.bounds(cx)
+        cy_lo, cy_hi = ops.bounds(cy)
+        cx_lo, cx_hi, cy_lo, cy_hi = (np.array(v, dtype=float, copy=True) for v in (cx_lo, cx_hi, cy_lo, cy_hi))
+        if par is not None:
+            same = (par["g"][row] == g) & np.isfinite(par["cx_lo"][row])
+            a_lo, a_hi = np.fmax(cx_lo, par["cx_lo"][row]), np.fmin(cx_hi, par["cx_hi"][row])
+            b_lo, b_hi = np.fmax(cy_lo, par["cy_lo"][row]), np.fmin(cy_hi, par["cy_hi"][row])
+            use = same & (a_lo <= a_hi) & (b_lo <= b_hi)
+            cx_lo, cx_hi = np.where(use, a_lo, cx_lo), np.where(use, a_hi, cx_hi)
+            cy_lo, cy_hi = np.where(use, b_lo, cy_lo), np.where(use, b_hi, cy_hi)
+        ok = np.isfinite(cx_lo) & np.isfinite(cx_hi) & np.isfinite(cy_lo) & np.isfinite(cy_hi)
+        cxv, cyv = ops.interval(np.where(ok, cx_lo, 0.0), np.where(ok, cx_hi, 0.0)), ops.interval(np.where(ok, cy_lo, 0.0), np.where(ok, cy_hi, 0.0))
+        # the exit on the side line: u = (p' - c) / r, the outgoing one of the two intersections
+        a = cands.exit[sel].astype(np.int64)
+        vertical = (a == SIDE_INDEX[Side.W]) | (a == SIDE_INDEX[Side.E])
+        far = (a == SIDE_INDEX[Side.E]) | (a == SIDE_INDEX[Side.N])
+        fixed_o = ops.interval(np.where(vertical, ops.bounds(ox)[0], ops.bounds(oy)[0]),
+                               np.where(vertical, ops.bounds(ox)[1], ops.bounds(oy)[1]))
+        line = fixed_o + T.d * ops.value(far.astype(float))
+        c_fixed = ops.interval(np.where(vertical, ops.bounds(cxv)[0], ops.bounds(cyv)[0]),
+                               np.where(vertical, ops.bounds(cxv)[1], ops.bounds(cyv)[1]))
+        c_free = ops.interval(np.where(vertical, ops.bounds(cyv)[0], ops.bounds(cxv)[0]),
+                              np.where(vertical, ops.bounds(cyv)[1], ops.bounds(cxv)[1]))
+        o_free = ops.interval(np.where(vertical, ops.bounds(oy)[0], ops.bounds(ox)[0]),
+                              np.where(vertical, ops.bounds(oy)[1], ops.bounds(ox)[1]))
+        u_fix = (line - c_fixed) / T.r
+        w = ops.value(1.0) - u_fix * u_fix
+        w_lo, w_hi = ops.bounds(w)
+        w = ops.interval(np.maximum(w_lo, 0.0), np.maximum(w_hi, 0.0))  # the true point lies on the circle: w >= 0
+        # sign of the free component: clockwise leaves E with u_y >= 0, W u_y <= 0, N u_x <= 0, S u_x >= 0
+        plus_cw = (a == SIDE_INDEX[Side.E]) | (a == SIDE_INDEX[Side.S])
+        sigma = np.where(plus_cw == (g == E.TURN_R), 1.0, -1.0)
+        u_free = ops.sqrt(w) * ops.value(sigma)
+        s_new = c_free + T.r * u_free - o_free
+        # angle of u: vertical sides know u_x = u_fix, horizontal ones u_y = u_fix
+        ac = ops.acos(u_fix)
+        asn = ops.asin(u_fix)
+        ac_lo, ac_hi = ops.bounds(ac)
+        as_lo, as_hi = ops.bounds(asn)
+        pi_lo, pi_hi = ops.bounds(ops.pi)
+        # vertical: phi = sigma * acos(u_x); horizontal: phi = asin(u_y) (sigma > 0) or pi - asin(u_y)
+        ph_lo = np.where(vertical, np.where(sigma > 0, ac_lo, -ac_hi), np.where(sigma > 0, as_lo, np.nextafter(pi_lo - as_hi, -np.inf)))
+        ph_hi = np.where(vertical, np.where(sigma > 0, ac_hi, -ac_lo), np.where(sigma > 0, as_hi, np.nextafter(pi_hi - as_lo, np.inf)))
+        # heading: phi - pi/2 clockwise, phi + pi/2 counter-clockwise
+        half = ops.pi * 0.5
+        hv = ops.interval(ph_lo, ph_hi) - half * ops.value(sgn)
+        hv_lo, hv_hi = ops.bounds(hv)
+        # shift by whole turns towards the kernel's enclosure (decided in floats, shifted with rounding)
+        k_lo, k_hi = h_lo[sel], h_hi[sel]
+        with np.errstate(invalid="ignore"):  # unbounded enclosures give NaN here; they are not used (below)
+            turns = np.round(((k_lo + k_hi) / 2 - (hv_lo + hv_hi) / 2) / (2 * np.pi))
+        fin = np.isfinite(hv_lo) & np.isfinite(hv_hi) & np.isfinite(turns)
+        turns = np.where(fin, turns, 0.0)
+        hv = hv + ops.pi * 2 * ops.value(turns)
+        hv_lo, hv_hi = ops.bounds(hv)
+        sn_lo, sn_hi = ops.bounds(s_new)
+        ns_lo, ns_hi = np.fmax(cands.s_lo[sel], sn_lo), np.fmin(cands.s_hi[sel], sn_hi)
+        nh_lo, nh_hi = np.fmax(k_lo, hv_lo), np.fmin(k_hi, hv_hi)
+        good = (ok & fin & np.isfinite(sn_lo) & np.isfinite(sn_hi) & (ns_lo <= ns_hi) & (nh_lo <= nh_hi)
+                & np.isfinite(ns_lo + ns_hi + nh_lo + nh_hi))
+        s_lo_all, s_hi_all = cands.s_lo.copy(), cands.s_hi.copy()
+        s_lo_all[sel[good]], s_hi_all[sel[good]] = ns_lo[good], ns_hi[good]
+        cands.s_lo, cands.s_hi = s_lo_all, s_hi_all
+        h_lo[sel[good]], h_hi[sel[good]] = nh_lo[good], nh_hi[good]
+        keep = sel[ok]
+        out["g"][keep] = g[ok]
+        out["cx_lo"][keep], out["cx_hi"][keep] = cx_lo[ok], cx_hi[ok]
+        out["cy_lo"][keep], out["cy_hi"][keep] = cy_lo[ok], cy_hi[ok]
+        return out
+
+    def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray,
+                circ: dict | None = None):
+        """Attach each row's candidates to its tree node; return the continuing branches.
+
+        ``circ`` (from :meth:`_circles`): per candidate, the circle it leaves on."""
+        if circ is None:
+            circ = {"g": np.full(len(cands), -1, dtype=np.int64), **{f: np.full(len(cands), np.nan) for f in _CIRCLE_FIELDS}}
         order = np.argsort(cands.row, kind="stable")
         rows = cands.row[order]
         out = {f: [] for f in _Branches.FIELDS}
@@ -1117,9 +1315,12 @@ class _Follower:
                 out["h_lo"].append(hl)
                 out["h_hi"].append(hh)
                 out["hidx"].append(int(hidx[m]))
+                out["g"].append(int(circ["g"][m]))
+                for f in _CIRCLE_FIELDS:
+                    out[f].append(circ[f][m])
         for r in np.nonzero(~seen)[0]:  # no candidate at all: cannot decide
             tree.value[int(nodes[r])] = _UNDECIDED
-        return _Branches.make([{f: np.asarray(out[f], dtype=(np.int64 if f in ("node", "bid", "hidx") else float)) for f in out}])
+        return _Branches.make([{f: np.asarray(out[f], dtype=(np.int64 if f in _Branches.INT_FIELDS else float)) for f in out}])
 
     def _cycles(self, tree: _Tree, br: _Branches, seen: dict) -> _Branches:
         """Close cycles: a branch whose enclosure lies inside one already followed for the same
@@ -1128,8 +1329,11 @@ class _Follower:
         Why this is sound: a configuration's verdict is "safe" only when every node of its tree is
         (AND and OR nodes alike need all children safe).  Then the union of the enclosures of all
         nodes is a set that every trajectory from it leaves only into proved-safe sinks, or that it
-        re-enters: an invariant set avoiding the obstacle.  A cycle leaf is never used to prove
-        "unsafe" (it can only turn an AND of unsafe children into undecided).
+        re-enters: an invariant set avoiding the obstacle.  The tentative "safe" of a cycle leaf is
+        never used to prove "unsafe".  A cycle leaf is unsafe when the node whose enclosure contains
+        it is proved unsafe (:meth:`_Tree.evaluate`); this decides, for example, a branch that
+        merges into a sibling's state after a coincidence the enclosures cannot resolve (a turn that
+        may end on the border or just before it).
         """
         if not len(br):
             return br
@@ -1142,19 +1346,22 @@ class _Follower:
             lo, hi = s_lo[m], s_hi[m]
             hl, hh = (0.0, 0.0) if exact else (h_lo[m], h_hi[m])
             recs = seen.get(key)
+            node = int(br.node[m])
+            circle = (int(br.g[m]), br.cx_lo[m], br.cx_hi[m], br.cy_lo[m], br.cy_hi[m])
             if recs is None:
-                seen[key] = [[lo, hi, hl, hh]]
+                seen[key] = [[lo, hi, hl, hh, node, circle]]
                 continue
-            inside = False
+            ref = -1
             for rec in recs:
-                if rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3]:
-                    inside = True
+                if rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3] and _circle_within(circle, rec[5]):
+                    ref = rec[4]
                     break
-            if inside:
-                tree.value[int(br.node[m])] = _SAFE
+            if ref >= 0:
+                tree.value[node] = _SAFE
+                tree.refs.setdefault(int(roots[m]), []).append((node, ref))
                 keep[m] = False
                 continue
-            recs.append([lo, hi, hl, hh])
+            recs.append([lo, hi, hl, hh, node, circle])
         return br.take(np.nonzero(keep)[0])
 
     def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
@@ -1193,7 +1400,9 @@ class _Follower:
                         cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, sub.h_lo, sub.h_hi)
                         or_rows = np.zeros(len(m), dtype=bool)
                     code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads)
-                    nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows))
+                    circ = self._circles(cands, k, code, hidx, h_lo, h_hi, self._entry(SIDES[a], sub, exact),
+                                         {f: getattr(sub, f) for f in ("g",) + _CIRCLE_FIELDS})
+                    nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
             if len(br):
                 # ties under "both" may double the branches of one configuration at every crossing:
@@ -1213,8 +1422,10 @@ class _Follower:
         s = np.asarray(s, dtype=float)
         th = np.asarray(theta, dtype=float)
         hidx = np.asarray(hidx, dtype=np.int64)
+        nan = np.full(n, np.nan)
         br = _Branches(np.arange(n, dtype=np.int64), np.asarray(bids, dtype=np.int64), s.copy(), s.copy(),
-                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx)
+                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx,
+                       np.full(n, -1, dtype=np.int64), nan, nan.copy(), nan.copy(), nan.copy())
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
@@ -1319,10 +1530,13 @@ class _Follower:
             if T.tie is Tie.BOTH:
                 for r0 in np.nonzero(ths == 0.0)[0]:
                     or_rows[r0] = T.turns_exact(int(k[r0]), Fraction(0)) == (E.TURN_L, E.TURN_R)
-            starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows) if len(cands) else _Branches.make([]))
+            ent = {"x_lo": xs[:, 0], "x_hi": xs[:, 1], "y_lo": ys[:, 0], "y_hi": ys[:, 1], "th_lo": ths, "th_hi": ths}
+            circ = self._circles(cands, k, code, hidx, h_lo, h_hi, ent, None) if len(cands) else None
+            starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ) if len(cands) else _Branches.make([]))
             # rows without candidates that were not undecided cannot occur; _expand marks them undecided
         if border["node"]:
-            starts.append(_Branches.make([{f: np.asarray(border[f], dtype=(np.int64 if f in ("node", "bid", "hidx") else float)) for f in border}]))
+            starts.append(_Branches.make([{f: np.asarray(border[f], dtype=(np.int64 if f in _Branches.INT_FIELDS else float))
+                                           for f in border if border[f]}]))
         br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in starts])
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)

@@ -275,3 +275,16 @@ def test_vectorised_cell_lookup_matches_exact_arithmetic(d):
     with_fast = F.classify(sub, 40)
     F._d_float = None
     assert (F.classify(sub, 40) == with_fast).all()
+
+
+def test_workers_are_stopped_when_verify_fails():
+    """An error during the propagation (here from the progress callback) stops the worker processes."""
+    import multiprocessing
+
+    def fail(stage, done, total):
+        raise RuntimeError("stop here")
+
+    sc = load_scenario("examples/smooth-20x20.json")
+    with pytest.raises(RuntimeError, match="stop here"):
+        verify(sc, FAST, progress=fail, workers=2)
+    assert multiprocessing.active_children() == []

@@ -60,6 +60,7 @@ touch the obstacle; otherwise *undecided* (never reported safe).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
@@ -434,7 +435,7 @@ def _resolve_workers(workers: int | None, n_cells: int) -> int:
 class _Pool:
     """Forked worker processes that see the parent's propagator as it was when they started.
 
-    Only where the ``fork`` start method exists; elsewhere :func:`_open_pool` gives ``None`` and
+    Only where the ``fork`` start method exists; elsewhere :func:`_open_pool` enters as ``None`` and
     everything runs in the calling process.  Results do not depend on the split: every cell's
     images and every configuration's verdict are computed independently of the others.
     """
@@ -449,22 +450,26 @@ class _Pool:
     def map(self, fn, chunks):
         return self._pool.map(fn, chunks, chunksize=1)
 
-    def close(self):
-        self._pool.close()
+    def __enter__(self) -> "_Pool":
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        # on an error (or an interrupt) the workers are stopped at once, else they finish and exit
+        if exc_type is None:
+            self._pool.close()
+        else:
+            self._pool.terminate()
         self._pool.join()
         _FORKED.pop("prop", None)
 
-    def terminate(self):
-        self._pool.terminate()
-        self._pool.join()
-        _FORKED.pop("prop", None)
 
-
-def _open_pool(prop: "_Propagator", workers: int) -> "_Pool | None":
+def _open_pool(prop: "_Propagator", workers: int):
+    """A :class:`_Pool` of ``workers`` processes, or ``contextlib.nullcontext()`` (entered as ``None``)
+    for fewer than two or where ``fork`` does not exist."""
     import multiprocessing as mp
 
     if workers < 2 or "fork" not in mp.get_all_start_methods():
-        return None
+        return contextlib.nullcontext()
     return _Pool(prop, workers)
 
 
@@ -947,9 +952,7 @@ class _Branches:
             col = []
             for p in parts:
                 v = p.get(f)
-                if v is None:  # no circle known
-                    v = np.full(len(p["node"]), -1 if f == "g" else np.nan)
-                col.append(np.asarray(v))
+                col.append(np.asarray(v) if v is not None else _no_circles(len(p["node"]))[f])
             cols.append(np.concatenate(col))
         return _Branches(*cols)
 
@@ -1006,6 +1009,11 @@ def _two_diff(a: np.ndarray, b: np.ndarray):
 
 
 _CIRCLE_FIELDS = ("cx_lo", "cx_hi", "cy_lo", "cy_hi")
+
+
+def _no_circles(n: int) -> dict:
+    """Circle fields of ``n`` rows that know no circle (turn -1, centre NaN)."""
+    return {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS}}
 
 
 def _circle_within(c, ref) -> bool:
@@ -1178,8 +1186,7 @@ class _Follower:
         true continuation); where an intersection would be empty, the kernel's enclosure is kept.
         ``h_lo``, ``h_hi`` are updated in place and ``cands.s_lo``, ``cands.s_hi`` replaced.
         """
-        n = len(cands)
-        out = {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS}}
+        out = _no_circles(len(cands))
         sel = np.nonzero((cands.kind == E.KIND_C) & (code == 3) & (hidx < 0)
                          & np.isfinite(cands.s_lo) & np.isfinite(cands.s_hi) & np.isfinite(h_lo) & np.isfinite(h_hi))[0]
         if not len(sel):
@@ -1215,15 +1222,12 @@ class _Follower:
         a = cands.exit[sel].astype(np.int64)
         vertical = (a == SIDE_INDEX[Side.W]) | (a == SIDE_INDEX[Side.E])
         far = (a == SIDE_INDEX[Side.E]) | (a == SIDE_INDEX[Side.N])
-        fixed_o = ops.interval(np.where(vertical, ops.bounds(ox)[0], ops.bounds(oy)[0]),
-                               np.where(vertical, ops.bounds(ox)[1], ops.bounds(oy)[1]))
-        line = fixed_o + T.d * ops.value(far.astype(float))
-        c_fixed = ops.interval(np.where(vertical, ops.bounds(cxv)[0], ops.bounds(cyv)[0]),
-                               np.where(vertical, ops.bounds(cxv)[1], ops.bounds(cyv)[1]))
-        c_free = ops.interval(np.where(vertical, ops.bounds(cyv)[0], ops.bounds(cxv)[0]),
-                              np.where(vertical, ops.bounds(cyv)[1], ops.bounds(cxv)[1]))
-        o_free = ops.interval(np.where(vertical, ops.bounds(oy)[0], ops.bounds(ox)[0]),
-                              np.where(vertical, ops.bounds(oy)[1], ops.bounds(ox)[1]))
+        def pick(a, b):  # per row: a where the exit side is vertical, else b
+            (a_lo, a_hi), (b_lo, b_hi) = ops.bounds(a), ops.bounds(b)
+            return ops.interval(np.where(vertical, a_lo, b_lo), np.where(vertical, a_hi, b_hi))
+
+        line = pick(ox, oy) + T.d * ops.value(far.astype(float))  # the exit side's line
+        c_fixed, c_free, o_free = pick(cxv, cyv), pick(cyv, cxv), pick(oy, ox)
         u_fix = (line - c_fixed) / T.r
         w = ops.value(1.0) - u_fix * u_fix
         w_lo, w_hi = ops.bounds(w)
@@ -1275,7 +1279,7 @@ class _Follower:
 
         ``circ`` (from :meth:`_circles`): per candidate, the circle it leaves on."""
         if circ is None:
-            circ = {"g": np.full(len(cands), -1, dtype=np.int64), **{f: np.full(len(cands), np.nan) for f in _CIRCLE_FIELDS}}
+            circ = _no_circles(len(cands))
         order = np.argsort(cands.row, kind="stable")
         rows = cands.row[order]
         out = {f: [] for f in _Branches.FIELDS}
@@ -1422,10 +1426,8 @@ class _Follower:
         s = np.asarray(s, dtype=float)
         th = np.asarray(theta, dtype=float)
         hidx = np.asarray(hidx, dtype=np.int64)
-        nan = np.full(n, np.nan)
         br = _Branches(np.arange(n, dtype=np.int64), np.asarray(bids, dtype=np.int64), s.copy(), s.copy(),
-                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx,
-                       np.full(n, -1, dtype=np.int64), nan, nan.copy(), nan.copy(), nan.copy())
+                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx, **_no_circles(n))
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
@@ -1931,16 +1933,11 @@ def _classify_parallel(P: _Propagator, F: "_Follower", pts: np.ndarray, max_cros
     if not len(pts):
         return np.zeros(0, dtype=np.int64)
     n = min(workers, len(pts) // _MIN_CHUNK_POINTS)
-    pool = _open_pool(P, n) if n >= 2 else None
-    if pool is None:
-        return F.classify(pts, max_crossings)
-    try:
+    with _open_pool(P, n) as pool:
+        if pool is None:
+            return F.classify(pts, max_crossings)
         # interleaved, so that every worker gets a share of every cell's samples
         res = pool.map(_pool_classify, [(pts[w::n], max_crossings) for w in range(n)])
-    except BaseException:
-        pool.terminate()
-        raise
-    pool.close()
     out = np.empty(len(pts), dtype=np.int64)
     for w in range(n):
         out[w::n] = res[w]
@@ -1973,18 +1970,12 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     P = _Propagator(L, prog_prop)
     seeds = {k for k in range(L.nc) if L.touches[k]}
     n_workers = _resolve_workers(workers, L.nc)
-    P.pool = _open_pool(P, n_workers)
-    try:
-        P.run("outer", seeds)
-        P.run("inner", seeds)
-    except BaseException:
-        if P.pool is not None:
-            P.pool.terminate()
-        raise
-    finally:
-        pool, P.pool = P.pool, None
-    if pool is not None:
-        pool.close()
+    with _open_pool(P, n_workers) as P.pool:
+        try:
+            P.run("outer", seeds)
+            P.run("inner", seeds)
+        finally:
+            P.pool = None
     inductive = P.check_inductive()
     if not inductive:  # pragma: no cover - a failure of the construction, never of the input
         raise AssertionError("the outer sets are not inductive; refusing to report")

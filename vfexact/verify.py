@@ -315,24 +315,30 @@ def _vertex(i, j, side: Side, end: int) -> tuple[int, int]:
 # -- edges: enclosed images of every box -------------------------------------------------------------
 
 
-#: storage types of the edge arrays (the edges of every mapped border are kept: most of verify's memory).
-#: Box indices stay 32-bit, so that sums and products of them (box counts of a range) cannot overflow.
-_EDGE_DTYPES = {"src": np.int32, "group": np.int8, "code": np.int8, "tgt": np.int32, "hidx": np.int8,
-                "k0": np.int32, "k1": np.int32, "t0": np.int32, "t1": np.int32}
+#: storage types of the edge arrays (the edges of every mapped cell are kept: most of verify's memory)
+_EDGE_DTYPES = {"src": np.int32, "group": np.int8, "code": np.int8}
 
 
 @dataclass
 class _Edges:
+    """The edges of one cell: every box of its four entry borders (entry side ``a``'s box ``q`` is
+    source ``a * L.nbox() + q``) with its exit candidates.
+
+    A RECT edge's exit range is stored as the flat indices, into the exit border's summed-area
+    table (RECT2) or prefix sums (RECT1) in :attr:`_Propagator.sums`, of the range's lower and upper
+    corners: ``i0`` and ``i1``, with ``w`` the range's width in heading boxes (RECT2; 0 for RECT1)
+    and ``area`` its number of boxes.  Its box count is then ``S[i1] - S[i0 + w] - S[i1 - w] + S[i0]``
+    (RECT2) or ``S[i1] - S[i0]`` (RECT1).
+    """
+
     src: np.ndarray
     group: np.ndarray
     code: np.ndarray
-    tgt: np.ndarray
-    hidx: np.ndarray
-    k0: np.ndarray
-    k1: np.ndarray
-    t0: np.ndarray
-    t1: np.ndarray
-    or_box: np.ndarray  # per box of the source border: tie under "both" on an exact line
+    i0: np.ndarray  # RECT rows only, as the three below
+    i1: np.ndarray
+    w: np.ndarray
+    area: np.ndarray
+    or_box: np.ndarray  # per box: tie under "both" on an exact line
     # the rows are ordered: RECT2 edges [0, n_r2), then RECT1 edges [n_r2, n_rect), then the sinks.
     # The sinks' part of an evaluation never changes and is kept per box:
     n_r2: int = 0
@@ -341,20 +347,35 @@ class _Edges:
     inner_open: np.ndarray | None = None  # has edges, and none into a safe sink or unknown
 
     @staticmethod
-    def build(cat: dict, or_box: np.ndarray, nbox: int) -> "_Edges":
+    def build(cat: dict, or_box: np.ndarray, nbox: int, st: "VerifySettings", n_borders: int) -> "_Edges":
+        """From the arrays of :meth:`_Propagator._compute` (exit border ``tgt``, box ranges
+        ``k0..k1`` x ``t0..t1`` or ``k0..k1`` on line ``hidx``), sources already per cell."""
         code, src = cat["code"], cat["src"]
         rank = np.where(code == T_RECT2, 0, np.where(code == T_RECT1, 1, 2))
         order = np.lexsort((src, rank))
         arrs = {key: cat[key][order].astype(_EDGE_DTYPES[key]) for key in _EDGE_DTYPES}
         n_r2 = int((rank == 0).sum())
         n_rect = n_r2 + int((rank == 1).sum())
+        # flat indices of the range corners (64-bit only where the tables are that large)
+        wide = n_borders * max((st.s_boxes + 1) * (st.heading_boxes + 1), 2 * (st.line_boxes + 1)) >= 2**31
+        idt = np.int64 if wide else np.int32
+        r2, r1 = order[:n_r2], order[n_r2:n_rect]
+        tg2, k0, k1, t0, t1 = (cat[key][r2].astype(np.int64) for key in ("tgt", "k0", "k1", "t0", "t1"))
+        W = st.heading_boxes + 1
+        plane2 = (st.s_boxes + 1) * W
+        tg1, h, l0, l1 = (cat[key][r1].astype(np.int64) for key in ("tgt", "hidx", "k0", "k1"))
+        row1 = tg1 * (2 * (st.line_boxes + 1)) + h * (st.line_boxes + 1)
+        i0 = np.concatenate([tg2 * plane2 + k0 * W + t0, row1 + l0]).astype(idt)
+        i1 = np.concatenate([tg2 * plane2 + (k1 + 1) * W + t1 + 1, row1 + l1 + 1]).astype(idt)
+        w = np.concatenate([t1 + 1 - t0, np.zeros(len(r1), dtype=np.int64)]).astype(np.int16 if W < 2**15 else np.int32)
+        area = np.concatenate([(k1 + 1 - k0) * (t1 + 1 - t0), l1 + 1 - l0]).astype(np.int32)
         code_s, src_s = arrs["code"][n_rect:], arrs["src"][n_rect:]
         real = arrs["group"][n_rect:] != GROUP_VERTEX
         outer_base = np.bincount(src_s[(code_s == T_UNSAFE) | (code_s == T_UNKNOWN)], minlength=nbox) > 0
         have = np.bincount(arrs["src"][:n_rect], minlength=nbox) + np.bincount(src_s[real], minlength=nbox)
         bad = np.bincount(src_s[real & (code_s != T_UNSAFE)], minlength=nbox)
-        return _Edges(**arrs, or_box=or_box, n_r2=n_r2, n_rect=n_rect, outer_base=outer_base,
-                      inner_open=(have > 0) & (bad == 0))
+        return _Edges(**arrs, i0=i0, i1=i1, w=w, area=area, or_box=or_box, n_r2=n_r2, n_rect=n_rect,
+                      outer_base=outer_base, inner_open=(have > 0) & (bad == 0))
 
 
 def _into_range(lo: np.ndarray, hi: np.ndarray, base: float):
@@ -405,6 +426,7 @@ _CHORD_DIRECTION = {Side.S: (-1, 1), Side.N: (1, -1), Side.W: (1, -1), Side.E: (
 #: fewest cells (images) or points (classify) worth sending to a worker process
 _MIN_CHUNK_CELLS = 8
 _MIN_CHUNK_POINTS = 4096
+_MIN_CHUNK_SIMULATIONS = 16
 #: what forked workers compute with: the parent's propagator, inherited at fork time
 _FORKED: dict = {}
 
@@ -450,6 +472,10 @@ class _Pool:
     def map(self, fn, chunks):
         return self._pool.map(fn, chunks, chunksize=1)
 
+    def imap(self, fn, chunks):
+        """Like :meth:`map`, results in order, each as soon as it and those before it are done."""
+        return self._pool.imap(fn, chunks, chunksize=1)
+
     def __enter__(self) -> "_Pool":
         return self
 
@@ -480,6 +506,19 @@ def _pool_images(cells: list[int]):
     return P.edges, P.counts
 
 
+def _simulate_jobs(sc: Scenario, jobs: list) -> list:
+    """The 50-digit trajectories of witness candidates ``(k, x, y, th, exact, on_border)`` (from the
+    exact heading ``exact`` in degrees where it is given, else from ``th`` in radians)."""
+    from .sim import simulate
+
+    return [simulate(sc, x, y, theta_deg=exact, digits=50) if exact is not None else simulate(sc, x, y, th, digits=50)
+            for (_, x, y, th, exact, _) in jobs]
+
+
+def _pool_simulate(jobs):
+    return _simulate_jobs(_FORKED["prop"].L.sc, jobs)
+
+
 def _pool_classify(args):
     points, max_crossings = args
     return _Follower(_FORKED["prop"]).classify(points, max_crossings)
@@ -500,7 +539,7 @@ class _Propagator:
                     np.zeros((L.nb, 2, st.line_boxes + 1), dtype=np.int32))
             for which in ("outer", "inner")
         }
-        self.edges: dict[int, _Edges] = {}
+        self.edges: dict[int, _Edges] = {}  # per mapped cell
         # per mapped border: (rows mapped, candidates); cells the propagation asked for
         self.counts: dict[int, tuple[int, int]] = {}
         self.needed: set[int] = set()
@@ -513,7 +552,7 @@ class _Propagator:
     def ensure(self, cells: Iterable[int]):
         cells = list(cells)
         self.needed.update(cells)
-        todo = [k for k in cells if 4 * k not in self.edges]
+        todo = [k for k in cells if k not in self.edges]
         if not todo:
             return
         pool = self.pool
@@ -524,11 +563,13 @@ class _Propagator:
             ahead = set()
             for k in todo:
                 ahead.update(int(b) // 4 for b in self.L.target_bid[k] if b >= 0)
-            todo += sorted(c for c in ahead - set(todo) if 4 * c not in self.edges)
+            todo += sorted(c for c in ahead - set(todo) if c not in self.edges)
         if pool is not None and len(todo) >= 2 * _MIN_CHUNK_CELLS:
             # the images of one cell do not depend on the others: the same edges in any split
-            n = min(pool.workers, len(todo) // _MIN_CHUNK_CELLS)
-            for edges, counts in pool.map(_pool_images, [todo[w::n] for w in range(n)]):
+            # a few chunks per worker, so that they finish together and the transfer of the results
+            # overlaps with the work on the others
+            n = min(4 * pool.workers, len(todo) // _MIN_CHUNK_CELLS)
+            for edges, counts in pool.imap(_pool_images, [todo[w::n] for w in range(n)]):
                 self.edges.update(edges)
                 self.counts.update(counts)
             return
@@ -541,11 +582,19 @@ class _Propagator:
         return {"cells_mapped": len(self.needed), "boxes_mapped": rows, "candidates": cands}
 
     def _images(self, todo: list[int]):
-        for a, side in enumerate(SIDES):
-            bids = [4 * k + a for k in todo]
-            self._compute(side, bids)
+        """The edges of the cells ``todo``: one :class:`_Edges` per cell, its four entry borders together
+        (a cell's borders are evaluated together, against the same exit sets)."""
+        nbox = self.L.nbox()
+        per_side = [self._compute(side, [4 * k + a for k in todo]) for a, side in enumerate(SIDES)]
+        for k in todo:
+            cats = [per_side[a][4 * k + a] for a in range(4)]
+            cat = {key: np.concatenate([c[0][key] + (a * nbox if key == "src" else 0) for a, c in enumerate(cats)])
+                   for key in cats[0][0]}
+            self.edges[k] = _Edges.build(cat, np.concatenate([c[1] for c in cats]), 4 * nbox, self.L.st, self.L.nb)
 
-    def _compute(self, side: Side, bids: list[int]):
+    def _compute(self, side: Side, bids: list[int]) -> dict:
+        """Per directed border ``bid`` of ``bids`` (all entered across ``side``): its edges as arrays
+        (sources are its own box indices) and its boxes that are ties under "both"."""
         L, st, T = self.L, self.L.st, self.L.T
         ns, nh, nl = st.s_boxes, st.heading_boxes, st.line_boxes
         n2 = ns * nh
@@ -607,6 +656,7 @@ class _Propagator:
             for b, s0, s1 in zip(ub, starts, ends):
                 parts[int(b)].append({key: v[s0:s1] for key, v in ed.items()})
         nbox = L.nbox()
+        out = {}
         for bid in bids:
             ps = parts[bid]
             cat = {key: np.concatenate([p[key] for p in ps]) for key in ps[0]} if ps else None
@@ -628,7 +678,8 @@ class _Propagator:
                 z = np.zeros(len(missing), dtype=np.int64)
                 extra = {"src": missing, "group": z, "code": z + T_UNKNOWN, "tgt": z - 1, "hidx": z, "k0": z, "k1": z, "t0": z, "t1": z}
                 cat = {key: np.concatenate([cat[key], extra[key]]) for key in extra}
-            self.edges[bid] = _Edges.build(cat, or_box, nbox)
+            out[bid] = (cat, or_box)
+        return out
 
     def _targets(self, side: Side, c: E.Candidates, rbid, rloc, exact_rows: bool, heads, src_s):
         """Translate candidates into edges: exit border and box ranges, or a sink.
@@ -733,34 +784,33 @@ class _Propagator:
             out = {key: np.concatenate([out[key], extra[key]]) for key in out}
         return out
 
-    # ---- evaluation of one border's boxes against the current sets
-    def _edge_counts(self, ed: _Edges, which: str):
+    # ---- evaluation of one cell's boxes (its four entry borders) against the current sets
+    def _edge_counts(self, ed: _Edges, which: str) -> np.ndarray:
         """Per RECT edge (rows ``[0, n_rect)``): how many boxes of its exit range are in the ``which``
-        sets, and how many it has."""
+        sets (compare with ``ed.area``)."""
         sat, pre = self.sums[which]
+        S2, S1 = sat.reshape(-1), pre.reshape(-1)  # views: the tables as _store keeps them
         n2, n = ed.n_r2, ed.n_rect
-        tg = ed.tgt[:n2]
-        a0, a1, b0, b1 = ed.k0[:n2], ed.k1[:n2] + 1, ed.t0[:n2], ed.t1[:n2] + 1
-        c2 = sat[tg, a1, b1] - sat[tg, a0, b1] - sat[tg, a1, b0] + sat[tg, a0, b0]
-        tg, h, k0, k1 = ed.tgt[n2:n], ed.hidx[n2:n], ed.k0[n2:n], ed.k1[n2:n] + 1
-        c1 = pre[tg, h, k1] - pre[tg, h, k0]
-        cnt = np.concatenate([c2, c1])
-        area = np.concatenate([(a1 - a0) * (b1 - b0), k1 - k0])
-        return cnt, area
+        i0, i1, w = ed.i0[:n2], ed.i1[:n2], ed.w[:n2]
+        c2 = S2.take(i1) - S2.take(i0 + w) - S2.take(i1 - w) + S2.take(i0)
+        c1 = S1.take(ed.i1[n2:n]) - S1.take(ed.i0[n2:n])
+        return np.concatenate([c2, c1])
 
-    def _eval_outer(self, bid: int) -> np.ndarray:
-        """Boxes with an edge into the obstacle, unknown, or meeting the outer sets."""
-        ed = self.edges[bid]
-        cnt, _ = self._edge_counts(ed, "outer")
-        hit = np.bincount(ed.src[:ed.n_rect][cnt > 0], minlength=self.L.nbox()) > 0
-        return hit | ed.outer_base
+    def _eval_outer(self, k: int) -> np.ndarray:
+        """Boxes with an edge into the obstacle, unknown, or meeting the outer sets: ``(4, nbox)``, per
+        entry side of cell ``k``."""
+        ed = self.edges[k]
+        cnt = self._edge_counts(ed, "outer")
+        hit = np.bincount(ed.src[:ed.n_rect][cnt > 0], minlength=len(ed.or_box)) > 0
+        return (hit | ed.outer_base).reshape(4, -1)
 
-    def _eval_inner(self, bid: int) -> np.ndarray:
+    def _eval_inner(self, k: int) -> np.ndarray:
         """Boxes with edges, all of which (all of one turn, for a tie under "both") lead into the obstacle
-        or lie inside the inner sets."""
-        ed = self.edges[bid]
-        cnt, area = self._edge_counts(ed, "inner")
-        nbox = self.L.nbox()
+        or lie inside the inner sets: ``(4, nbox)``, per entry side of cell ``k``."""
+        ed = self.edges[k]
+        cnt = self._edge_counts(ed, "inner")
+        area = ed.area
+        nbox = len(ed.or_box)
         src_r = ed.src[:ed.n_rect]
         inner = ed.inner_open & (np.bincount(src_r[cnt != area], minlength=nbox) == 0)
         if ed.or_box.any():
@@ -776,7 +826,7 @@ class _Propagator:
                 hg = np.bincount(ed.src[sel], minlength=nbox)
                 out |= ed.or_box & (hg > 0) & (bg == 0)
             inner = out
-        return inner
+        return inner.reshape(4, -1)
 
     def _store(self, bid: int, flat: np.ndarray, which: str) -> bool:
         st = self.L.st
@@ -802,6 +852,8 @@ class _Propagator:
         return L.T.index.get((i + di, j + dj))
 
     def run(self, which: str, seeds: set[int]):
+        """Iterate the ``which`` sets to their fixed point from the cells ``seeds``: a worklist of
+        cells, in rounds; a border that grew wakes the cell behind it."""
         ev = self._eval_outer if which == "outer" else self._eval_inner
         work = set(seeds)
         rounds = 0
@@ -812,9 +864,10 @@ class _Propagator:
             self.ensure(batch)
             for k in batch:
                 self.stats["cell_evaluations"] += 1
+                new = ev(k)
                 for a in range(4):
                     bid = 4 * k + a
-                    if self._store(bid, ev(bid), which):
+                    if self._store(bid, new[a], which):
                         u = self._upstream(bid)
                         if u is not None:
                             work.add(u)
@@ -824,14 +877,16 @@ class _Propagator:
 
     def check_inductive(self) -> bool:
         """Re-evaluate every mapped border: the outer sets must not grow (Obs ∪ pre(O) ⊆ O)."""
-        for bid in sorted(b for b in self.edges if b // 4 in self.needed):
-            new = self._eval_outer(bid)
-            st = self.L.st
-            n2 = st.s_boxes * st.heading_boxes
-            if (new[:n2].reshape(st.s_boxes, st.heading_boxes) & ~self.S2o[bid]).any():
-                return False
-            if (new[n2:].reshape(2, st.line_boxes) & ~self.S1o[bid]).any():
-                return False
+        st = self.L.st
+        n2 = st.s_boxes * st.heading_boxes
+        for k in sorted(c for c in self.edges if c in self.needed):
+            new = self._eval_outer(k)
+            for a in range(4):
+                bid = 4 * k + a
+                if (new[a, :n2].reshape(st.s_boxes, st.heading_boxes) & ~self.S2o[bid]).any():
+                    return False
+                if (new[a, n2:].reshape(2, st.line_boxes) & ~self.S1o[bid]).any():
+                    return False
         # borders never mapped: all their exits lead to empty outer sets and touch nothing
         L = self.L
         for k in range(L.nc):
@@ -1944,6 +1999,20 @@ def _classify_parallel(P: _Propagator, F: "_Follower", pts: np.ndarray, max_cros
     return out
 
 
+def _simulate_parallel(P: _Propagator, jobs: list, workers: int) -> list:
+    """:func:`_simulate_jobs`, split over ``workers`` forked processes when there are enough jobs
+    (each trajectory is independent of the others)."""
+    n = min(workers, len(jobs) // _MIN_CHUNK_SIMULATIONS)
+    with _open_pool(P, n) as pool:
+        if pool is None:
+            return _simulate_jobs(P.L.sc, jobs)
+        res = pool.map(_pool_simulate, [jobs[w::n] for w in range(n)])
+    out = [None] * len(jobs)
+    for w in range(n):
+        out[w::n] = res[w]
+    return out
+
+
 def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None,
            workers: int | None = None) -> VerifyResult:
     """Compute the certified border sets of ``scenario`` and a verdict per free cell (module docstring).
@@ -1953,7 +2022,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     ``VFEXACT_WORKERS`` environment variable if set, else every usable CPU on maps of 150 free
     cells or more and one process below).  The result does not depend on it.
     """
-    from .sim import Outcome, simulate
+    from .sim import Outcome
 
     if not isinstance(scenario, Scenario):
         raise InputError(f"verify needs a Scenario (see vfexact.load_scenario), got {type(scenario).__name__}")
@@ -2024,29 +2093,32 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     witnesses: dict[int, Witness] = {}
     unconfirmed: dict[int, Witness] = {}
 
-    def confirm(k, x, y, th, exact=None, on_border=None):
+    def confirm_first(jobs, limit=4):
+        """Per cell, the first of its (at most ``limit``) candidates ``(k, x, y, th, exact, on_border)``,
+        in the order given, that the 50-digit simulator confirms: the same witnesses, failures and
+        counts as trying them one after the other, with the simulations run in waves across workers."""
         nonlocal n_confirm_fail
-        i, j = T.cells[k]
-        if exact is not None:
-            traj = simulate(scenario, x, y, theta_deg=exact, digits=50)
-        else:
-            traj = simulate(scenario, x, y, th, digits=50)
-        w = Witness((i, j), float(x), float(y), float(th), traj, traj.outcome is Outcome.OBSTACLE, exact, on_border)
-        if w.confirmed:
-            witnesses[k] = w
-        else:
-            n_confirm_fail += 1
-            unconfirmed.setdefault(k, w)
-        return w.confirmed
+        per_cell: dict[int, list] = {}
+        for job in jobs:
+            k = job[0]
+            if k not in witnesses and len(per_cell.setdefault(k, [])) < limit:
+                per_cell[k].append(job)
+        for t in range(limit):
+            wave = [c[t] for c in per_cell.values() if len(c) > t and c[0][0] not in witnesses]
+            if not wave:
+                break
+            for (k, x, y, th, exact, on_border), traj in zip(wave, _simulate_parallel(P, wave, n_workers)):
+                i, j = T.cells[k]
+                w = Witness((i, j), float(x), float(y), float(th), traj, traj.outcome is Outcome.OBSTACLE, exact, on_border)
+                if w.confirmed:
+                    witnesses[k] = w
+                else:
+                    n_confirm_fail += 1
+                    unconfirmed.setdefault(k, w)
 
     def take_interior(pts_, cell_, codes_, limit=4):
-        tried: dict[int, int] = {}
-        for (x, y, th), k in zip(pts_[codes_ == _UNSAFE], cell_[codes_ == _UNSAFE]):
-            k = int(k)
-            if k in witnesses or tried.get(k, 0) >= limit:
-                continue
-            tried[k] = tried.get(k, 0) + 1
-            confirm(k, x, y, th)
+        sel = codes_ == _UNSAFE
+        confirm_first([(int(k), x, y, th, None, None) for (x, y, th), k in zip(pts_[sel], cell_[sel])], limit)
 
     take_interior(wpts, wcell, wcodes)
     take_interior(pts, pcell, codes)
@@ -2070,19 +2142,17 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
             take_interior(p2, c2, F.classify(p2, st.max_crossings))
         if b_bid:
             bc = F.classify_border(b_bid, b_s, b_th, b_h, st.max_crossings)
-            tried: dict[int, int] = {}
+            jobs = []
             for m in np.nonzero(bc == _UNSAFE)[0]:
                 k = b_cell[m]
-                if k in witnesses or tried.get(k, 0) >= 4:
-                    continue
-                tried[k] = tried.get(k, 0) + 1
                 side = SIDES[b_bid[m] % 4]
                 i, j = T.cells[k]
                 x, y = _border_point(i, j, side, b_s[m], d)
                 h = b_h[m]
                 exact = L.heads[b_bid[m]][h] if h >= 0 else None
                 th = float(exact) * math.pi / 180 if exact is not None else b_th[m]
-                confirm(k, x, y, th, exact, side.value)
+                jobs.append((k, x, y, th, exact, side.value))
+            confirm_first(jobs)
     # stage 3: more uniform samples where no witness is known yet
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
     if need and st.samples_per_cell:

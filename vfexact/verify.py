@@ -920,6 +920,13 @@ class _Tree:
         self.root = list(range(n))
         # cycle leaves per root: (leaf, the node whose enclosure contains the leaf's)
         self.refs: dict[int, list[tuple[int, int]]] = {}
+        self._root_np = np.zeros(0, dtype=np.int64)  # self.root as an array, extended as it grows
+
+    def roots(self, nodes: np.ndarray) -> np.ndarray:
+        """The roots of ``nodes`` (converting only the entries added since the last call)."""
+        if len(self._root_np) < len(self.root):
+            self._root_np = np.concatenate([self._root_np, np.asarray(self.root[len(self._root_np):], dtype=np.int64)])
+        return self._root_np[nodes]
 
     def split(self, node: int, kind: int, m: int) -> list[int]:
         base = len(self.kind)
@@ -1396,7 +1403,7 @@ class _Follower:
         """
         if not len(br):
             return br
-        roots = np.asarray(tree.root, dtype=np.int64)[br.node]
+        roots = tree.roots(br.node)
         keep = np.ones(len(br), dtype=bool)
         s_lo, s_hi, h_lo, h_hi = br.s_lo, br.s_hi, br.h_lo, br.h_hi
         for m in range(len(br)):
@@ -1466,7 +1473,7 @@ class _Follower:
             if len(br):
                 # ties under "both" may double the branches of one configuration at every crossing:
                 # beyond MAX_BRANCHES a configuration's open branches stay undecided
-                roots = np.asarray(tree.root, dtype=np.int64)[br.node]
+                roots = tree.roots(br.node)
                 count = np.bincount(roots)
                 over = count[roots] > MAX_BRANCHES
                 if over.any():

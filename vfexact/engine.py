@@ -26,6 +26,12 @@ A box of numeric headings that may contain the command or the tie heading
 also gets the straight candidate and both turns, so that the exact
 configurations inside it are covered too.
 
+The kernels are evaluated through a memo (:class:`_SharedOps`): each
+distinct operation of a case once, and where it involves only the entry box
+(or only the cell's command) once per distinct box (or cell) of the batch.
+The floats are those of a plain evaluation on every row, bit for bit: the
+same operations on the same operands, computed fewer times.
+
 Interior starts (a configuration strictly inside a cell) are handled by
 :func:`interior_candidates`: the turn circle's first crossing with each of
 the four side lines, in closed form on the same backend.
@@ -33,13 +39,14 @@ the four side lines, in closed form on the same backend.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 
 from ._generated import kernels as _k
-from .arith.vecint import VECINT, TriArray
+from .arith.vecint import IA, VECINT, TriArray
 from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg, first_events
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Scenario, Tie
@@ -240,73 +247,402 @@ def _turn_conditions(T: CellTable, side: Side, k, th):
     return left, right
 
 
-def _arc_first(T: CellTable, side: Side, turn: str, k, s, th):
-    """Condition per exit side letter (and 'T': the turn completes first) that it is the first event."""
-    args = (T.d, T.r, _take(T.tc_rep[side, turn], k), s, th)
-    return first_events(T.ops, side.value + turn, args), args
+def _swapped(fn):
+    def call(a, b):
+        return fn(b, a)
+
+    return call
+
+
+_ADD, _SUB, _MUL, _DIV, _POW = operator.add, operator.sub, operator.mul, operator.truediv, operator.pow
+_RADD, _RSUB, _RMUL, _RDIV = _swapped(_ADD), _swapped(_SUB), _swapped(_MUL), _swapped(_DIV)
+
+#: what a :class:`_Node`'s value is indexed by
+_SCALAR, _KEY, _CELL, _ROW = 0, 1, 2, 3
+
+
+class _Node:
+    """A value computed through :class:`_SharedOps`; its operators go through the same memo.
+
+    ``dom`` says what the value is indexed by: ``_SCALAR`` a 0-d value shared
+    by all rows, ``_KEY`` the distinct ``(s, th)`` boxes of the batch,
+    ``_CELL`` the distinct cells, ``_ROW`` the current rows.
+    """
+
+    __slots__ = ("v", "sh", "dom")
+
+    def __init__(self, v, sh, dom):
+        self.v = v
+        self.sh = sh
+        self.dom = dom
+
+    def __add__(self, o):
+        return self.sh.apply("add", _ADD, (self, o))
+
+    def __radd__(self, o):
+        return self.sh.apply("radd", _RADD, (self, o))
+
+    def __sub__(self, o):
+        return self.sh.apply("sub", _SUB, (self, o))
+
+    def __rsub__(self, o):
+        return self.sh.apply("rsub", _RSUB, (self, o))
+
+    def __mul__(self, o):
+        return self.sh.apply("mul", _MUL, (self, o))
+
+    def __rmul__(self, o):
+        return self.sh.apply("rmul", _RMUL, (self, o))
+
+    def __truediv__(self, o):
+        return self.sh.apply("div", _DIV, (self, o))
+
+    def __rtruediv__(self, o):
+        return self.sh.apply("rdiv", _RDIV, (self, o))
+
+    def __pow__(self, o):
+        return self.sh.apply("pow", _POW, (self, o))
+
+    def __neg__(self):
+        return self.sh.apply("neg", operator.neg, (self,))
+
+
+class _Truth:
+    """A truth value computed through :class:`_SharedOps` on a domain other than the rows.
+
+    Kleene ``&``, ``|``, ``~`` as :class:`~vfexact.arith.vecint.TriArray`'s;
+    combined with a value of another domain (or a TriArray, which is on the
+    rows), both are gathered to the rows first and the result is a TriArray.
+    Combining on the small domain first gathers once what would otherwise be
+    gathered for every condition.
+    """
+
+    __slots__ = ("yes", "no", "dom", "sh")
+
+    def __init__(self, yes, no, dom, sh):
+        self.yes = yes
+        self.no = no
+        self.dom = dom
+        self.sh = sh
+
+    def __and__(self, o):
+        if isinstance(o, _Truth) and o.dom == self.dom:
+            return _Truth(self.yes & o.yes, self.no | o.no, self.dom, self.sh)
+        return self.sh.truth_rows(self) & self.sh.truth_rows(o)
+
+    def __or__(self, o):
+        if isinstance(o, _Truth) and o.dom == self.dom:
+            return _Truth(self.yes | o.yes, self.no & o.no, self.dom, self.sh)
+        return self.sh.truth_rows(self) | self.sh.truth_rows(o)
+
+    def __rand__(self, o):
+        return self.sh.truth_rows(o) & self.sh.truth_rows(self)
+
+    def __ror__(self, o):
+        return self.sh.truth_rows(o) | self.sh.truth_rows(self)
+
+    def __invert__(self):
+        return _Truth(self.no, self.yes, self.dom, self.sh)
+
+
+class _SharedOps:
+    """The backend ``ops`` with every distinct operation evaluated once, on distinct operands only.
+
+    The generated kernels of one case repeat many subexpressions across
+    their functions (``ops.cos(th)``, ``r*ops.cos(th)``, ``s + r*ops.cos(th)``,
+    the same ``asin``, ``ops.pi``), and the rows of a batch repeat the same
+    ``(s, th)`` boxes in many cells and the same cells for many boxes: most
+    operations involve only ``s`` and ``th``, a few only the cell's command
+    ``tc``.  Evaluated on :class:`_Node` arguments through this proxy, an
+    operation (operator or backend function) applied again to the same
+    operand nodes and constants returns the node computed the first time;
+    a value whose operands are all indexed by the same domain (the distinct
+    ``(s, th)`` keys, the distinct cells) is computed on that domain only,
+    and gathered to the rows where it meets an operand of another domain.
+    Each element is computed by the very same backend
+    operation on the very same operand floats as without the proxy (the
+    operations are elementwise and deterministic, gathering copies floats),
+    so every result is bit for bit the same; the proxy only skips the
+    repetitions.  Truth values (``ge0``, ``gt0``, ``lt``) come back as the
+    backend's own TriArrays on the rows, or as :class:`_Truth` on their
+    domain (:meth:`truth_rows` gathers them); everything else as nodes.
+
+    :meth:`start_chunk` sets the current rows (each row's index in every
+    domain) and empties the memo of per-row values, which bounds its
+    memory; the memo of the other domains lives as long as the proxy.
+    """
+
+    _TRUTH = frozenset(("ge0", "gt0", "lt"))
+
+    def __init__(self, ops):
+        self._ops = ops
+        self._memo: dict = {}
+        self._row_memo: dict = {}
+        self._maps: dict = {}
+        self._pi = None
+
+    def node(self, v, dom: int) -> _Node:
+        return _Node(v, self, dom)
+
+    def row_node(self, v) -> _Node:
+        """A value given on the current rows (or 0-d)."""
+        return _Node(v, self, _ROW if np.ndim(self._ops.bounds(v)[0]) else _SCALAR)
+
+    def start_chunk(self, **maps) -> None:
+        """The next rows: ``maps[name][i]`` is row ``i``'s index in domain ``key`` / ``cell``."""
+        self._maps = {_KEY: maps.get("key"), _CELL: maps.get("cell")}
+        self._row_memo = {}
+
+    def rows(self, x):
+        """The backend value of ``x`` (a node or a plain kernel result) on the current rows (or 0-d)."""
+        if not isinstance(x, _Node):
+            return x
+        if x.dom in (_ROW, _SCALAR):
+            return x.v
+        return self._lift(x).v
+
+    @property
+    def pi(self) -> _Node:
+        if self._pi is None:
+            self._pi = _Node(self._ops.pi, self, _SCALAR)
+        return self._pi
+
+    def _lift(self, x: _Node) -> _Node:
+        key = ("lift", x)
+        hit = self._row_memo.get(key)
+        if hit is None:
+            m = self._maps[x.dom]
+            lo, hi = self._ops.bounds(x.v)
+            hit = self._row_memo[key] = _Node(IA._make(np.take(lo, m), np.take(hi, m)), self, _ROW)
+        return hit
+
+    def truth_rows(self, t):
+        """A truth value (:class:`_Truth`, TriArray or Tri) on the current rows."""
+        if not isinstance(t, _Truth):
+            return t
+        m = self._maps[t.dom]
+        return TriArray._make(np.take(t.yes, m), np.take(t.no, m))
+
+    def apply(self, name, fn, operands):
+        """``fn(*operands)`` on the operands' values, in their common domain, through its memo."""
+        dom = None
+        shared = True
+        for o in operands:
+            if isinstance(o, _Node):
+                if o.dom != _SCALAR:
+                    dom = o.dom if dom is None or dom == o.dom else _ROW
+            elif not isinstance(o, (int, float)):
+                shared = False  # anything else (never in the kernels): computed, not shared
+        if dom is None:
+            if not any(isinstance(o, _Node) for o in operands):
+                return fn(*operands)
+            dom = _SCALAR
+        elif dom == _ROW:
+            operands = tuple(self._lift(o) if isinstance(o, _Node) and o.dom not in (_ROW, _SCALAR) else o
+                             for o in operands)
+        vals = tuple(o.v if isinstance(o, _Node) else o for o in operands)
+        truth = name in self._TRUTH
+        if not shared:
+            out = fn(*vals)
+            return out if truth else _Node(out, self, dom)
+        # constants by type and repr: 0.0 and -0.0 are equal as keys but not as operands
+        key = (name,) + tuple(o if isinstance(o, _Node) else (type(o), repr(o)) for o in operands)
+        memo = self._row_memo if dom == _ROW else self._memo
+        hit = memo.get(key)
+        if hit is None:
+            out = fn(*vals)
+            if truth:
+                if dom in (_KEY, _CELL):
+                    out = _Truth(np.asarray(out.yes), np.asarray(out.no), dom, self)
+            else:
+                out = _Node(out, self, dom)
+            hit = memo[key] = out
+        return hit
+
+    def __getattr__(self, name):
+        fn = getattr(self._ops, name)
+        return lambda *args: self.apply(name, fn, args)
+
+
+def _factorize(bits):
+    """``(code, rep)`` of an int64 array: equal entries have equal codes ``0 .. m-1``; ``rep[c]`` is an
+    index holding code ``c``."""
+    _, code = np.unique(bits, return_inverse=True)
+    code = code.reshape(-1)
+    rep = np.empty(int(code.max()) + 1 if len(code) else 0, dtype=np.int64)
+    rep[code] = np.arange(len(code))
+    return code, rep
+
+
+def _interval_codes(x):
+    """:func:`_factorize` of the intervals ``x`` (bit patterns of both ends); the upper ends are
+    factorized only where they are not already a function of the lower ends (as on a grid of boxes)."""
+    lo, hi = (np.ascontiguousarray(a, dtype=np.float64).view(np.int64) for a in VECINT.bounds(x))
+    code, rep = _factorize(lo)
+    if np.array_equal(hi[rep][code], hi):
+        return code, rep
+    c2, _ = _factorize(hi)
+    return _factorize(code * (int(c2.max()) + 1) + c2)
+
+
+def _box_keys(s, th):
+    """The distinct ``(s, th)`` boxes of a batch as ``(inv, s_u, th_u)``: row ``i`` is box ``inv[i]``.
+
+    Equal means the same floats, bit for bit.  Where the product of the
+    distinct ``s`` and ``th`` counts is no more than the rows, every pair of
+    them is a box (some not among the rows), which saves sorting the pairs.
+    """
+    cs, rs = _interval_codes(s)
+    ct, rt = _interval_codes(th)
+    ms, mt = len(rs), len(rt)
+    code = cs * mt + ct
+    if ms * mt <= len(code):
+        grid = np.arange(ms * mt)
+        return code, s[rs[grid // mt]], th[rt[grid % mt]]
+    inv, rep = _factorize(code)
+    return inv, s[rep], th[rep]
+
+
+def _cell_domain(sh: _SharedOps, table, k):
+    """``(node, index)``: the per-cell ``table`` (an IA over all cells) as a cell-domain node and each
+    row's index into it; the table itself where it is no longer than the rows, else its cells in ``k``."""
+    if len(table) <= len(k):
+        return sh.node(table, _CELL), k
+    uk, kinv = np.unique(k, return_inverse=True)
+    return sh.node(table[uk], _CELL), kinv.reshape(-1)
+
+
+#: rows per chunk of the first-event evaluation (bounds the memo of per-row values)
+_FIRST_CHUNK = 1 << 16
+
+
+class _Arc:
+    """The kernel arguments ``(d, r, tc, s, th)`` of the rows of one case, as nodes of one
+    :class:`_SharedOps`: ``s``, ``th`` on the distinct boxes, ``tc`` on the distinct cells."""
+
+    def __init__(self, T: CellTable, side: Side, turn: str, k, s, th, keys=None):
+        self.case = side.value + turn
+        self.n = len(k)
+        inv, s_u, th_u = _box_keys(s, th) if keys is None else keys
+        sh = self.sh = _SharedOps(T.ops)
+        self.inv = inv
+        self.tc, self.cmap = _cell_domain(sh, T.tc_rep[side, turn], k)
+        self.d, self.r = sh.row_node(T.d), sh.row_node(T.r)
+        self.s, self.th = sh.node(s_u, _KEY), sh.node(th_u, _KEY)
+
+    def _args(self):
+        return (self.d, self.r, self.tc, self.s, self.th)
+
+    def first(self) -> dict:
+        """Condition per exit side letter (and 'T': the turn completes first) that it is the first event.
+
+        In chunks of at most :data:`_FIRST_CHUNK` rows; every operation is
+        elementwise, so the conditions are those of one evaluation on all rows.
+        """
+        sh, n = self.sh, self.n
+        parts = []
+        for a in range(0, n, _FIRST_CHUNK):
+            b = min(a + _FIRST_CHUNK, n)
+            sh.start_chunk(key=self.inv[a:b], cell=self.cmap[a:b])
+            conds = first_events(sh, self.case, self._args())
+            parts.append((b - a, {key: sh.truth_rows(c) for key, c in conds.items()}))
+        if len(parts) == 1:
+            return parts[0][1]
+        out = {}
+        for key in parts[0][1]:
+            yes = [np.broadcast_to(p[key].yes, (m,)) for m, p in parts]
+            no = [np.broadcast_to(p[key].no, (m,)) for m, p in parts]
+            out[key] = TriArray._make(np.concatenate(yes), np.concatenate(no))
+        return out
+
+    def evaluate(self, fn, idx) -> tuple:
+        """The kernel ``fn``'s tuple of results on rows ``idx`` (backend values)."""
+        sh = self.sh
+        sh.start_chunk(key=self.inv[idx], cell=self.cmap[idx])
+        return tuple(sh.rows(v) for v in fn(sh, *self._args()))
+
+
+class _Rays:
+    """Straight flights with each row's cell command from ``(x, y)``: the command on the distinct cells
+    and the positions on the rows, as nodes of one :class:`_SharedOps`."""
+
+    def __init__(self, T: CellTable, k, x, y):
+        sh = self.sh = _SharedOps(T.ops)
+        self.tc, self.cmap = _cell_domain(sh, T.tc_ray, k)
+        self.d = sh.row_node(T.d)
+        self.x, self.y = x, y
+
+    def times(self, sides) -> dict:
+        """Ray time to the line of each side in ``sides`` (side indices), as nodes on all rows."""
+        sh = self.sh
+        sh.start_chunk(cell=self.cmap)
+        x, y = sh.row_node(self.x), sh.row_node(self.y)
+        return {a: getattr(_k, f"ray_time_{SIDES[a].value}")(sh, self.d, self.tc, x, y) for a in sides}
+
+    def exit(self, a: int, idx):
+        """Exit position through side ``a`` of rows ``idx``."""
+        sh = self.sh
+        sh.start_chunk(cell=self.cmap[idx])
+        lam = _k.point_level(sh, self.tc, sh.row_node(self.x[idx]), sh.row_node(self.y[idx]))
+        return sh.rows(getattr(_k, f"level_to_exit_{SIDES[a].value}")(sh, self.d, self.tc, lam))
 
 
 def _ray_first(T: CellTable, k, x, y, exclude: int | None = None):
-    """Per side index: condition that the ray with the cell's command from (x, y) leaves through it first."""
-    ops = T.ops
-    tc = _take(T.tc_ray, k)
+    """Per side index: condition that the ray with the cell's command from (x, y) leaves through it
+    first; and the :class:`_Rays` to compute the exits with."""
+    rays = _Rays(T, k, x, y)
     ok = T.ray_ok[k].copy()
     if exclude is not None:
         ok[:, exclude] = False
-    times = {}
-    for a, sd in enumerate(SIDES):
-        if ok[:, a].any():
-            times[a] = getattr(_k, f"ray_time_{sd.value}")(ops, T.d, tc, x, y)
+    sh = rays.sh
+    times = rays.times([a for a in range(len(SIDES)) if ok[:, a].any()])  # on all rows: the current chunk
     first = {}
     for a in times:
         cond = _tri(ok[:, a])
         for b in times:
             if b == a:
                 continue
-            cond = cond & (ops.lt(times[a], times[b]) | _tri(~ok[:, b]))
+            cond = cond & (sh.truth_rows(sh.lt(times[a], times[b])) | _tri(~ok[:, b]))
         first[a] = cond
-    return first, tc
-
-
-def _ray_exit(T: CellTable, a: int, tc, x, y):
-    ops = T.ops
-    lam = _k.point_level(ops, tc, x, y)
-    return getattr(_k, f"level_to_exit_{SIDES[a].value}")(ops, T.d, tc, lam)
+    return first, rays
 
 
 def _straight(T: CellTable, rows, k, x, y, exclude, certain_base) -> list[Candidates]:
     out = []
-    first, tc = _ray_first(T, k, x, y, exclude)
+    first, rays = _ray_first(T, k, x, y, exclude)
     for a, cond in first.items():
         m = cond.maybe
         if not m.any():
             continue
         idx = np.nonzero(m)[0]
-        s1 = _ray_exit(T, a, tc[idx], x[idx], y[idx])
+        s1 = rays.exit(a, idx)
         out.append(_make(rows[idx], TURN_S, KIND_S, a, cond.yes[idx] & certain_base[idx], s1))
     return out
 
 
-def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base) -> list[Candidates]:
-    """Candidates of the rows that turn ``turn`` (each row's own condition already in ``certain_base``)."""
+def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, keys=None) -> list[Candidates]:
+    """Candidates of the rows that turn ``turn`` (each row's own condition already in ``certain_base``).
+
+    ``keys``: the rows' distinct boxes ``(inv, s_u, th_u)`` (:func:`_box_keys`), computed when not given.
+    """
     out = []
     if not len(rows):
         return out
     code = TURN_L if turn == "L" else TURN_R
-    first, args = _arc_first(T, side, turn, k, s, th)
+    arc = _Arc(T, side, turn, k, s, th, keys)
+    first = arc.first()
     K = _k.KERNELS[side.value + turn]
     for A, cond in first.items():
         m = cond.maybe
         if not m.any():
             continue
         idx = np.nonzero(m)[0]
-        sub = tuple(_take(a, idx) for a in args)
         base = cond.yes[idx] & certain_base[idx]
         if A != "T":
-            s1, h1 = K["exit"][A](T.ops, *sub)
+            s1, h1 = arc.evaluate(K["exit"][A], idx)
             out.append(_make(rows[idx], code, KIND_C, SIDE_INDEX[Side(A)], base, s1, h1))
             continue
-        x, y = K["turn_end"](T.ops, *sub)
+        x, y = arc.evaluate(K["turn_end"], idx)
         out += _after_turn(T, rows[idx], code, k[idx], x, y, base)
     return out
 
@@ -314,13 +650,13 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base) -> 
 def _after_turn(T: CellTable, rows, code, k, x, y, base) -> list[Candidates]:
     """CS candidates of rows whose turn completed at ``(x, y)``: the straight part with the cell's command."""
     out = []
-    rfirst, tc = _ray_first(T, k, x, y)
+    rfirst, rays = _ray_first(T, k, x, y)
     for b, rc in rfirst.items():
         m2 = rc.maybe
         if not m2.any():
             continue
         i2 = np.nonzero(m2)[0]
-        s1 = _ray_exit(T, b, tc[i2], x[i2], y[i2])
+        s1 = rays.exit(b, i2)
         out.append(_make(rows[i2], code, KIND_CS, b, base[i2] & rc.yes[i2], s1))
     return out
 
@@ -364,10 +700,11 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
         t_lo, t_hi = ops.bounds(_take(T.tie_rad[side], k))
         may_straight = (hl <= c_hi) & (c_lo <= hh)
         may_tie = (hl <= t_hi) & (t_lo <= hh)
+        inv, s_u, th_u = _box_keys(s, th)  # shared by both turns
         for turn, cond in (("L", left), ("R", right)):
             m = cond.maybe | may_straight | may_tie
             idx = np.nonzero(m)[0]
-            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], cond.yes[idx])
+            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], cond.yes[idx], (inv[idx], s_u, th_u))
         idx = np.nonzero(may_straight)[0]
         if len(idx):
             x, y = _entry_point(T, side, s[idx])
@@ -381,10 +718,13 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
         th_lo, th_hi, mask = exact_info
         th = ops.interval(np.asarray(th_lo, dtype=float), np.asarray(th_hi, dtype=float))
         mask = np.asarray(mask, dtype=np.int64)
+    keys = _box_keys(s, th) if n else None  # shared by both turns
     for code, turn in ((TURN_L, "L"), (TURN_R, "R")):
         idx = np.nonzero(mask & (1 << code))[0]
         if len(idx):
-            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], np.ones(len(idx), dtype=bool))
+            inv, s_u, th_u = keys
+            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], np.ones(len(idx), dtype=bool),
+                           (inv[idx], s_u, th_u))
     idx = np.nonzero(mask & (1 << TURN_S))[0]
     if len(idx):
         x, y = _entry_point(T, side, s[idx])

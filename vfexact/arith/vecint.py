@@ -111,14 +111,53 @@ def _up(v):
     made ``+0.0`` and ``+inf`` stays.  About three times faster than
     ``np.nextafter`` (a scalar libm call per element in numpy).
     """
-    w = v + 0.0  # -0.0 -> +0.0, everything else unchanged
+    return _up_owned(v + 0.0)  # -0.0 -> +0.0, everything else unchanged
+
+
+def _up_owned(w):
+    """:func:`_up` of a ``w`` without ``-0.0``, overwriting ``w`` when it is an array the caller owns.
+
+    The same integer steps, in place: a single temporary instead of four
+    (numpy scalars, from 0-d operands, are immutable and take the plain path).
+    Only a pattern at or above ``+inf``'s can step past it, so the clamp is
+    skipped when there is none.
+    """
     b = w.view(np.int64)
-    return np.minimum(b + ((b >> 63) | 1), _INF_BITS).view(np.float64)
+    if type(w) is not np.ndarray:
+        return np.minimum(b + ((b >> 63) | 1), _INF_BITS).view(np.float64)
+    clamp = b.size and b.max() >= _INF_BITS
+    t = b >> 63
+    t |= 1
+    b += t
+    if clamp:
+        np.minimum(b, _INF_BITS, out=b)
+    return w
 
 
 def _down(v):
-    """``np.nextafter(v, -inf)`` elementwise for NaN-free float64 ``v``, bit for bit."""
-    return -_up(-v)
+    """``np.nextafter(v, -inf)`` elementwise for NaN-free float64 ``v``, bit for bit.
+
+    ``-_up(-v)``, with the negations and the steps done in place on one new array.
+    """
+    w = np.negative(v)
+    if type(w) is not np.ndarray:
+        return -_up(w)
+    return _down_negated(w)
+
+
+def _down_owned(w):
+    """:func:`_down` of an array ``w`` the caller owns, overwriting it (numpy scalars: :func:`_down`)."""
+    if type(w) is not np.ndarray:
+        return _down(w)
+    np.negative(w, out=w)
+    return _down_negated(w)
+
+
+def _down_negated(w):
+    """``-_up(w)`` for an owned array ``w`` (holding ``-v``), in place."""
+    w += 0.0
+    np.negative(_up_owned(w), out=w)
+    return w
 
 
 # -- exact conversion of Python numbers to enclosing floats -------------------
@@ -210,11 +249,31 @@ def _sanitize(lo, hi):
     return lo, hi
 
 
+def _zero_nan(v):
+    """``v`` with NaN replaced by 0 (``v`` itself when it has none)."""
+    nan = np.isnan(v)
+    return _where(nan, 0.0, v) if np.any(nan) else v
+
+
 def _widen(lo, hi):
-    """Outward margin for library transcendentals (module docstring)."""
-    lo = _down(lo - (np.abs(lo) * _REL + _ABS))
-    hi = _up(hi + (np.abs(hi) * _REL + _ABS))
-    return lo, hi
+    """Outward margin for library transcendentals (module docstring).
+
+    ``_down(lo - (|lo| * _REL + _ABS))`` and ``_up(hi + (|hi| * _REL + _ABS))``,
+    the same operations on one new array per end.
+    """
+    m = np.abs(lo)
+    if type(m) is not np.ndarray or np.ndim(hi) == 0:  # numpy scalars: no in-place operations
+        return _down(lo - (m * _REL + _ABS)), _up(hi + (np.abs(hi) * _REL + _ABS))
+    m *= _REL
+    m += _ABS
+    np.subtract(lo, m, out=m)
+    lo = _down_owned(m)
+    m = np.abs(hi)
+    m *= _REL
+    m += _ABS
+    np.add(hi, m, out=m)
+    m += 0.0
+    return lo, _up_owned(m)
 
 
 # -- interval values -----------------------------------------------------------
@@ -785,14 +844,17 @@ class VecIntervalOps(Ops):
             fa = fn(a)  # NaN only at an infinite end
             fb = fn(b)
             lo, hi = _fmin(fa, fb), _fmax(fa, fb)  # both NaN only if both ends are infinite:
-            lo, hi = _widen(_where(lo == lo, lo, 0.0), _where(hi == hi, hi, 0.0))  # then [-1, 1] below
+            lo, hi = _widen(_zero_nan(lo), _zero_nan(hi))  # then [-1, 1] below
             qa = a / _PI_LO - shift
             qb = b / _PI_LO - shift
             ka = np.ceil(qa - (np.abs(qa) + 1.0) * _REL)
             kb = np.floor(qb + (np.abs(qb) + 1.0) * _REL)
             has = ka <= kb
             several = ~(kb - ka < 1.0)  # also NaN (infinite ends)
-            even = np.fmod(ka, 2.0) == 0.0
+            # fmod(ka, 2) == 0 for the integral (or infinite, NaN) ka, without the slow fmod:
+            # ka / 2 is exact and integral iff ka is even; infinite and NaN ka are not even
+            half = ka * 0.5
+            even = (half == np.floor(half)) & np.isfinite(ka)
         with_max = has & (several | even)
         with_min = has & (several | ~even)
         hi = _where(with_max, 1.0, np.minimum(hi, 1.0))

@@ -67,7 +67,7 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from fractions import Fraction
 from pathlib import Path
 from typing import Callable, Iterable
@@ -75,7 +75,6 @@ from typing import Callable, Iterable
 import numpy as np
 
 from . import engine as E
-from .arith.vecint import VECINT
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
@@ -1145,7 +1144,7 @@ class _Follower:
 
     # -- the border sets at a row's enclosure
     def _lookup(self, br: _Branches):
-        L, P, st = self.L, self.P, self.L.st
+        L, P = self.L, self.P
         n = len(br)
         safe = np.zeros(n, dtype=bool)
         unsafe = np.zeros(n, dtype=bool)
@@ -1253,7 +1252,7 @@ class _Follower:
                          & np.isfinite(cands.s_lo) & np.isfinite(cands.s_hi) & np.isfinite(h_lo) & np.isfinite(h_hi))[0]
         if not len(sel):
             return out
-        L, T = self.L, self.L.T
+        T = self.L.T
         ops = T.ops
         row = cands.row[sel]
         g = cands.turn[sel].astype(np.int64)
@@ -1494,7 +1493,7 @@ class _Follower:
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
     def classify(self, points: np.ndarray, max_crossings: int) -> np.ndarray:
-        L, T, sc = self.L, self.L.T, self.L.sc
+        T, sc = self.L.T, self.L.sc
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise InputError(f"points must be an (N, 3) array of (x, y, theta), got shape {pts.shape}")
@@ -1900,7 +1899,7 @@ def _backed_up(T: E.CellTable, k: int, side: Side, s: float, theta: float, exact
 
 def _witness_candidates(L: _Layout, P: _Propagator, k: int, per_border: int = 6) -> list[tuple[float, float, float]]:
     """Candidate witnesses (cell-local x, y, theta): backed up from inner boxes, and probes at obstacle sides and vertices."""
-    T, st = L.T, L.st
+    T = L.T
     d = T.d_float
     out = []
     eps = min(d, float(T.r_exact)) / 256

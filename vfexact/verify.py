@@ -937,6 +937,22 @@ class _Tree:
         self.children[node] = list(range(base, base + m))
         return self.children[node]
 
+    def split_many(self, nodes: list[int], kind: int, counts: list[int]) -> np.ndarray:
+        """:meth:`split` of every node of ``nodes`` into ``counts`` children; returns each one's first
+        child (its children are consecutive)."""
+        base = len(self.kind)
+        total = sum(counts)
+        first = base + np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        for n, c in zip(nodes, counts):
+            self.root.extend([self.root[n]] * c)
+        self.kind.extend([0] * total)
+        self.children.extend([None] * total)
+        self.value.extend([-1] * total)
+        for n, f, c in zip(nodes, first.tolist(), counts):
+            self.kind[n] = kind
+            self.children[n] = list(range(f, f + c))
+        return first
+
     def evaluate(self, node: int) -> int:
         """The verdict of root ``node``.
 
@@ -1338,24 +1354,69 @@ class _Follower:
                 circ: dict | None = None):
         """Attach each row's candidates to its tree node; return the continuing branches.
 
-        ``circ`` (from :meth:`_circles`): per candidate, the circle it leaves on."""
+        ``circ`` (from :meth:`_circles`): per candidate, the circle it leaves on.  A row with one
+        candidate keeps its node; a row with several becomes an AND node over them, or, at a tie under
+        "both" with both turns among them, an OR node over the turns (each an AND over its
+        candidates).  Candidates of one row that continue on the same border with the same exact
+        heading are merged first (:func:`_merge_same_target`).  The rows that need neither the OR nor a
+        merge, nearly all, are attached with array operations; the others one by one.  The branches
+        come out in row order, each row's in the order of its children."""
         if circ is None:
             circ = _no_circles(len(cands))
+        n_rows = len(nodes)
         order = np.argsort(cands.row, kind="stable")
         rows = cands.row[order]
-        out = {f: [] for f in _Branches.FIELDS}
-        ur, starts = np.unique(rows, return_index=True)
-        ends = list(starts[1:]) + [len(rows)]
-        seen = np.zeros(len(nodes), dtype=bool)
-        for r, s0, s1 in zip(ur, starts, ends):
-            seen[r] = True
-            idx = order[s0:s1]
+        cnt = np.bincount(cands.row, minlength=n_rows)
+        start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+        for r in np.nonzero(cnt == 0)[0]:  # no candidate at all: cannot decide
+            tree.value[int(nodes[r])] = _UNDECIDED
+        # rows needing the one-by-one path: an OR over both turns, or a possible merge
+        multi = cnt > 1
+        hard = np.zeros(n_rows, dtype=bool)
+        if multi.any():
+            nz = np.nonzero(cnt)[0]
+            turn_o = cands.turn[order].astype(np.int64)
+            tmin = np.minimum.reduceat(turn_o, start[nz])
+            tmax = np.maximum.reduceat(turn_o, start[nz])
+            hard[nz] = multi[nz] & or_rows[nz] & (tmin != tmax)
+            line = np.nonzero((code == 3) & (hidx >= 0) & multi[cands.row])[0]
+            if len(line):
+                o2 = np.lexsort((hidx[line], nb[line], cands.row[line]))
+                lr, lb, lh = cands.row[line][o2], nb[line][o2], hidx[line][o2]
+                dup = (lr[1:] == lr[:-1]) & (lb[1:] == lb[:-1]) & (lh[1:] == lh[:-1])
+                hard[lr[1:][dup]] = True
+        # rows attached with array operations: their candidates' leaves
+        easy_c = ~hard[rows]  # over the candidates in row order
+        pos = np.arange(len(rows)) - start[rows]  # index of the candidate within its row
+        leaf = np.zeros(len(rows), dtype=np.int64)
+        single = easy_c & (cnt[rows] == 1)
+        leaf[single] = nodes[rows[single]]
+        split_rows = np.nonzero(multi & ~hard)[0]
+        if len(split_rows):
+            first = tree.split_many(nodes[split_rows].tolist(), 1, cnt[split_rows].tolist())
+            base = np.zeros(n_rows, dtype=np.int64)
+            base[split_rows] = first
+            sm = easy_c & (cnt[rows] > 1)
+            leaf[sm] = base[rows[sm]] + pos[sm]
+        ci = order[easy_c]  # candidate index of each easy row's candidate, in row order
+        c_code = code[ci]
+        for lf, c in zip(leaf[easy_c][c_code != 3].tolist(), c_code[c_code != 3].tolist()):
+            tree.value[lf] = c
+        go = c_code == 3
+        parts = [{
+            "key": np.stack([rows[easy_c][go], pos[easy_c][go]], axis=1),
+            "node": leaf[easy_c][go], "bid": nb[ci[go]], "s_lo": cands.s_lo[ci[go]], "s_hi": cands.s_hi[ci[go]],
+            "h_lo": h_lo[ci[go]], "h_hi": h_hi[ci[go]], "hidx": hidx[ci[go]], "g": circ["g"][ci[go]],
+            **{f: circ[f][ci[go]] for f in _CIRCLE_FIELDS},
+        }]
+        # the others, one by one
+        out = {f: [] for f in ("key",) + _Branches.FIELDS}
+        for r in np.nonzero(hard)[0]:
+            idx = order[start[r]:start[r] + cnt[r]]
             node = int(nodes[r])
             groups = None
             hull: dict[int, tuple] = {}
-            if len(idx) == 1:
-                leaves = [node]
-            elif or_rows[r] and len(set(cands.turn[idx].tolist())) > 1:
+            if or_rows[r] and len(set(cands.turn[idx].tolist())) > 1:
                 turns = sorted(set(cands.turn[idx].tolist()))
                 gnodes = tree.split(node, 2, len(turns))
                 leaves = []
@@ -1367,14 +1428,16 @@ class _Follower:
             else:
                 idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi)
                 leaves = [node] if len(idx) == 1 else tree.split(node, 1, len(idx))
-            for leaf, m in zip(leaves, idx):
+            for p, (lf, m) in enumerate(zip(leaves, idx)):
                 c = int(code[m])
                 if c != 3:
-                    tree.value[leaf] = c
+                    tree.value[lf] = c
                     continue
-                out["node"].append(leaf)
+                out["key"].append((r, p))
+                out["node"].append(lf)
                 out["bid"].append(int(nb[m]))
-                sl, sh, hl, hh = hull.get(int(m), (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])) if groups is None and len(idx) else (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+                raw = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+                sl, sh, hl, hh = hull.get(int(m), raw) if groups is None else raw
                 out["s_lo"].append(sl)
                 out["s_hi"].append(sh)
                 out["h_lo"].append(hl)
@@ -1383,9 +1446,12 @@ class _Follower:
                 out["g"].append(int(circ["g"][m]))
                 for f in _CIRCLE_FIELDS:
                     out[f].append(circ[f][m])
-        for r in np.nonzero(~seen)[0]:  # no candidate at all: cannot decide
-            tree.value[int(nodes[r])] = _UNDECIDED
-        return _Branches.make([{f: np.asarray(out[f], dtype=(np.int64 if f in _Branches.INT_FIELDS else float)) for f in out}])
+        if out["node"]:
+            parts.append({f: np.asarray(v, dtype=(np.int64 if f in _Branches.INT_FIELDS or f == "key" else float))
+                          for f, v in out.items()})
+        key = np.concatenate([p["key"].reshape(-1, 2) for p in parts])
+        sel = np.lexsort((key[:, 1], key[:, 0]))
+        return _Branches.make([{f: np.concatenate([np.asarray(p[f]) for p in parts])[sel] for f in _Branches.FIELDS}])
 
     def _cycles(self, tree: _Tree, br: _Branches, seen: dict) -> _Branches:
         """Close cycles: a branch whose enclosure lies inside one already followed for the same

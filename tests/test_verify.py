@@ -288,3 +288,44 @@ def test_workers_are_stopped_when_verify_fails():
     with pytest.raises(RuntimeError, match="stop here"):
         verify(sc, FAST, progress=fail, workers=2)
     assert multiprocessing.active_children() == []
+
+
+def test_edge_counts_match_direct_counts_of_the_sets():
+    """The corner indices every edge keeps give, for random sets, the number of set boxes in its
+    exit range as counted directly from the ranges ``_compute`` produced."""
+    from vfexact.verify import SIDES, T_RECT1, T_RECT2, _Edges, _Layout, _Propagator
+
+    sc = smooth(5, 4, seed=11, r=6, obstacle_fraction=0.1, outside="exit")
+    st = VerifySettings(s_boxes=6, heading_boxes=5, line_boxes=9)
+    L = _Layout(sc, st)
+    P = _Propagator(L)
+    rng = np.random.default_rng(5)
+    P.S2o[:] = rng.random(P.S2o.shape) < 0.3
+    P.S1o[:] = rng.random(P.S1o.shape) < 0.3
+    sat, pre = P.sums["outer"]
+    sat[:, 1:, 1:] = P.S2o.cumsum(axis=1).cumsum(axis=2)
+    pre[:, :, 1:] = P.S1o.cumsum(axis=2)
+    nbox = L.nbox()
+    checked = 0
+    for a, side in enumerate(SIDES):
+        for bid, (cat, or_box) in P._compute(side, [4 * k + a for k in range(L.nc)]).items():
+            ed = _Edges.build(cat, or_box, nbox, st, L.nb)
+            cnt = P._edge_counts(ed, "outer")
+            rect = np.nonzero(np.isin(cat["code"], [T_RECT2, T_RECT1]))[0]
+            # build() orders RECT2 rows, then RECT1 rows, each by source box (stable): the same here
+            rank = np.where(cat["code"][rect] == T_RECT2, 0, 1)
+            rect = rect[np.lexsort((cat["src"][rect], rank))]
+            want, area = [], []
+            for m in rect:
+                t, k0, k1 = cat["tgt"][m], cat["k0"][m], cat["k1"][m]
+                if cat["code"][m] == T_RECT2:
+                    t0, t1 = cat["t0"][m], cat["t1"][m]
+                    want.append(int(P.S2o[t, k0:k1 + 1, t0:t1 + 1].sum()))
+                    area.append((k1 + 1 - k0) * (t1 + 1 - t0))
+                else:
+                    want.append(int(P.S1o[t, cat["hidx"][m], k0:k1 + 1].sum()))
+                    area.append(k1 + 1 - k0)
+            assert cnt.tolist() == want
+            assert ed.area.tolist() == area
+            checked += len(want)
+    assert checked > 1000

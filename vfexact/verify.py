@@ -1468,17 +1468,19 @@ class _Follower:
         """
         if not len(br):
             return br
-        roots = tree.roots(br.node)
         keep = np.ones(len(br), dtype=bool)
-        s_lo, s_hi, h_lo, h_hi = br.s_lo, br.s_hi, br.h_lo, br.h_hi
+        # Python scalars (exactly the floats of the arrays): the loop compares them one by one
+        roots, bids, hidxs, nodes = (a.tolist() for a in (tree.roots(br.node), br.bid, br.hidx, br.node))
+        exact = (br.hidx >= 0)
+        s_lo, s_hi = br.s_lo.tolist(), br.s_hi.tolist()
+        h_lo, h_hi = np.where(exact, 0.0, br.h_lo).tolist(), np.where(exact, 0.0, br.h_hi).tolist()
+        circles = list(zip(br.g.tolist(), br.cx_lo.tolist(), br.cx_hi.tolist(), br.cy_lo.tolist(), br.cy_hi.tolist()))
         for m in range(len(br)):
-            exact = br.hidx[m] >= 0
-            key = (int(roots[m]), int(br.bid[m]), int(br.hidx[m]))
-            lo, hi = s_lo[m], s_hi[m]
-            hl, hh = (0.0, 0.0) if exact else (h_lo[m], h_hi[m])
+            key = (roots[m], bids[m], hidxs[m])
+            lo, hi, hl, hh = s_lo[m], s_hi[m], h_lo[m], h_hi[m]
             recs = seen.get(key)
-            node = int(br.node[m])
-            circle = (int(br.g[m]), br.cx_lo[m], br.cx_hi[m], br.cy_lo[m], br.cy_hi[m])
+            node = nodes[m]
+            circle = circles[m]
             if recs is None:
                 seen[key] = [[lo, hi, hl, hh, node, circle]]
                 continue
@@ -1489,7 +1491,7 @@ class _Follower:
                     break
             if ref >= 0:
                 tree.value[node] = _SAFE
-                tree.refs.setdefault(int(roots[m]), []).append((node, ref))
+                tree.refs.setdefault(roots[m], []).append((node, ref))
                 keep[m] = False
                 continue
             recs.append([lo, hi, hl, hh, node, circle])

@@ -261,6 +261,15 @@ _RADD, _RSUB, _RMUL, _RDIV = _swapped(_ADD), _swapped(_SUB), _swapped(_MUL), _sw
 _SCALAR, _KEY, _CELL, _ROW = 0, 1, 2, 3
 
 
+def _node_op(name: str, fn):
+    """A binary operator of :class:`_Node`, evaluated through its proxy's memo under ``name``."""
+
+    def op(self, o):
+        return self.sh.apply(name, fn, (self, o))
+
+    return op
+
+
 class _Node:
     """A value computed through :class:`_SharedOps`; its operators go through the same memo.
 
@@ -276,32 +285,15 @@ class _Node:
         self.sh = sh
         self.dom = dom
 
-    def __add__(self, o):
-        return self.sh.apply("add", _ADD, (self, o))
-
-    def __radd__(self, o):
-        return self.sh.apply("radd", _RADD, (self, o))
-
-    def __sub__(self, o):
-        return self.sh.apply("sub", _SUB, (self, o))
-
-    def __rsub__(self, o):
-        return self.sh.apply("rsub", _RSUB, (self, o))
-
-    def __mul__(self, o):
-        return self.sh.apply("mul", _MUL, (self, o))
-
-    def __rmul__(self, o):
-        return self.sh.apply("rmul", _RMUL, (self, o))
-
-    def __truediv__(self, o):
-        return self.sh.apply("div", _DIV, (self, o))
-
-    def __rtruediv__(self, o):
-        return self.sh.apply("rdiv", _RDIV, (self, o))
-
-    def __pow__(self, o):
-        return self.sh.apply("pow", _POW, (self, o))
+    __add__ = _node_op("add", _ADD)
+    __radd__ = _node_op("radd", _RADD)
+    __sub__ = _node_op("sub", _SUB)
+    __rsub__ = _node_op("rsub", _RSUB)
+    __mul__ = _node_op("mul", _MUL)
+    __rmul__ = _node_op("rmul", _RMUL)
+    __truediv__ = _node_op("div", _DIV)
+    __rtruediv__ = _node_op("rdiv", _RDIV)
+    __pow__ = _node_op("pow", _POW)
 
     def __neg__(self):
         return self.sh.apply("neg", operator.neg, (self,))

@@ -152,6 +152,10 @@ def test_settings_and_inputs_are_checked():
     with pytest.raises(InputError):
         res.classify(np.array([[5.0, 25.0, 0.0]]))  # inside the obstacle row
     with pytest.raises(InputError):
+        res.classify([[5.0, 5.0, 0.0], [5.0, 5.0]])  # ragged
+    with pytest.raises(InputError):
+        res.classify([[5.0, 5.0, 0.0]], workers=0)
+    with pytest.raises(InputError):
         res.cell_status(0, 2)
 
 
@@ -217,6 +221,16 @@ def test_workers_do_not_change_the_result():
     two = verify(sc, st, workers=2)
     assert len(one.unsafe_cells()) > 20 and one.stats["samples_classified"] >= 2 * 4096  # both paths are used
     assert _without_times(two.to_dict()) == _without_times(one.to_dict())
+
+
+def test_classify_with_workers_gives_the_same_verdicts():
+    """Points split over worker processes in interleaved chunks: every verdict as in one process."""
+    sc = load_scenario("examples/smooth-10x10.json")
+    res = verify(sc, FAST, workers=1)
+    pts, _, _ = _uniform_points(sc, np.random.default_rng(3), 9000)
+    one = res.classify(pts, workers=1)
+    assert set(one) >= {"safe", "unsafe"}
+    assert list(res.classify(pts, workers=2)) == list(one)
 
 
 def test_workers_are_checked(monkeypatch):

@@ -430,6 +430,19 @@ _MIN_CHUNK_SIMULATIONS = 16
 _FORKED: dict = {}
 
 
+def _checked_points(points) -> np.ndarray:
+    """``points`` as an ``(N, 3)`` float array of finite (x, y, theta), or :class:`InputError`."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("points must be an (N, 3) array of numbers (x, y, theta)") from None
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points must be an (N, 3) array of (x, y, theta), got shape {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputError("points must be finite numbers")
+    return pts
+
+
 def _usable_cpus() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -437,7 +450,9 @@ def _usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _resolve_workers(workers: int | None, n_cells: int) -> int:
+def _resolve_workers(workers: int | None, n_items: int, threshold: int = 150) -> int:
+    """The number of processes: ``workers`` if given, else ``VFEXACT_WORKERS`` if set, else every
+    usable CPU (at most 8) from ``threshold`` items (free cells, points) up and one below."""
     if workers is None:
         env = os.environ.get("VFEXACT_WORKERS")
         if env:
@@ -447,7 +462,7 @@ def _resolve_workers(workers: int | None, n_cells: int) -> int:
                 raise InputError(f"VFEXACT_WORKERS must be a positive integer, got {env!r}") from None
         else:
             # small maps are faster in one process than the fork and the transfer of the results
-            return min(_usable_cpus(), 8) if n_cells >= 150 else 1
+            return min(_usable_cpus(), 8) if n_items >= threshold else 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be a positive integer, got {workers!r}")
     return workers
@@ -1562,11 +1577,7 @@ class _Follower:
 
     def classify(self, points: np.ndarray, max_crossings: int) -> np.ndarray:
         T, sc = self.L.T, self.L.sc
-        pts = np.asarray(points, dtype=float)
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise InputError(f"points must be an (N, 3) array of (x, y, theta), got shape {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise InputError("points must be finite numbers")
+        pts = _checked_points(points)
         n = len(pts)
         tree = _Tree(n)
         d = T.d_exact
@@ -1805,9 +1816,14 @@ class VerifyResult:
         return self._cell(i, j).unsafe_fraction
 
     # -- queries
-    def classify(self, points) -> np.ndarray:
-        """``"unsafe"`` / ``"safe"`` / ``"undecided"`` for each row (x, y, theta radians) of ``points``."""
-        codes = self._F.classify(np.asarray(points, dtype=float), self.settings.max_crossings)
+    def classify(self, points, *, workers: int | None = None) -> np.ndarray:
+        """``"unsafe"`` / ``"safe"`` / ``"undecided"`` for each row (x, y, theta radians) of ``points``.
+
+        ``workers``: processes to split the points over (``None``: ``VFEXACT_WORKERS`` if set, else
+        every usable CPU from 8,192 points up).  The verdicts do not depend on it."""
+        pts = _checked_points(points)
+        n = _resolve_workers(workers, len(pts), threshold=2 * _MIN_CHUNK_POINTS)
+        codes = _classify_parallel(self._P, self._F, pts, self.settings.max_crossings, n)
         return np.array(VERDICTS, dtype=object)[codes].astype(str)
 
     def border_set(self, i: int, j: int, side: str | Side) -> "BorderTube":

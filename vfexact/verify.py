@@ -533,8 +533,7 @@ def _pool_simulate(jobs):
     return _simulate_jobs(_FORKED["prop"].L.sc, jobs)
 
 
-def _pool_classify(args):
-    points, max_crossings = args
+def _pool_classify(points, max_crossings: int):
     return _Follower(_FORKED["prop"]).classify(points, max_crossings)
 
 
@@ -943,29 +942,25 @@ class _Tree:
         return self._root_np[nodes]
 
     def split(self, node: int, kind: int, m: int) -> list[int]:
-        base = len(self.kind)
-        self.root.extend([self.root[node]] * m)
-        self.kind.extend([0] * m)
-        self.children.extend([None] * m)
-        self.value.extend([-1] * m)
-        self.kind[node] = kind
-        self.children[node] = list(range(base, base + m))
+        """Make leaf ``node`` a ``kind`` node (1 AND, 2 OR) with ``m`` new leaves; returns them."""
+        self.split_many([node], kind, [m])
         return self.children[node]
 
-    def split_many(self, nodes: list[int], kind: int, counts: list[int]) -> np.ndarray:
+    def split_many(self, nodes: list[int], kind: int, counts: list[int]) -> list[int]:
         """:meth:`split` of every node of ``nodes`` into ``counts`` children; returns each one's first
         child (its children are consecutive)."""
+        first = []
         base = len(self.kind)
-        total = sum(counts)
-        first = base + np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         for n, c in zip(nodes, counts):
+            first.append(base)
             self.root.extend([self.root[n]] * c)
+            self.kind[n] = kind
+            self.children[n] = list(range(base, base + c))
+            base += c
+        total = base - len(self.kind)
         self.kind.extend([0] * total)
         self.children.extend([None] * total)
         self.value.extend([-1] * total)
-        for n, f, c in zip(nodes, first.tolist(), counts):
-            self.kind[n] = kind
-            self.children[n] = list(range(f, f + c))
         return first
 
     def evaluate(self, node: int) -> int:
@@ -2073,34 +2068,33 @@ def _sha256_scenario(sc: Scenario) -> str:
     return hashlib.sha256(sc.to_json().encode("utf-8")).hexdigest()
 
 
+def _interleaved(P: _Propagator, items, workers: int, min_chunk: int, here: Callable, there: Callable) -> list:
+    """``here(items)``, one result per item, or with at least ``2 * min_chunk`` items and two workers
+    the same results from ``there`` (a module-level function of one chunk) on the interleaved chunks
+    ``items[w::n]`` in ``n`` forked processes.  Every item's result is independent of the others, so
+    the split does not change them; interleaved, every worker gets a share of every cell's items."""
+    n = min(workers, len(items) // min_chunk)
+    with _open_pool(P, n) as pool:
+        if pool is None:
+            return list(here(items))
+        res = pool.map(there, [items[w::n] for w in range(n)])
+    out = [None] * len(items)
+    for w in range(n):
+        out[w::n] = list(res[w])
+    return out
+
+
 def _classify_parallel(P: _Propagator, F: "_Follower", pts: np.ndarray, max_crossings: int, workers: int) -> np.ndarray:
     """``F.classify(pts)``, split over ``workers`` forked processes when there are enough points."""
     if not len(pts):
         return np.zeros(0, dtype=np.int64)
-    n = min(workers, len(pts) // _MIN_CHUNK_POINTS)
-    with _open_pool(P, n) as pool:
-        if pool is None:
-            return F.classify(pts, max_crossings)
-        # interleaved, so that every worker gets a share of every cell's samples
-        res = pool.map(_pool_classify, [(pts[w::n], max_crossings) for w in range(n)])
-    out = np.empty(len(pts), dtype=np.int64)
-    for w in range(n):
-        out[w::n] = res[w]
-    return out
+    return np.asarray(_interleaved(P, pts, workers, _MIN_CHUNK_POINTS, lambda p: F.classify(p, max_crossings),
+                                   functools.partial(_pool_classify, max_crossings=max_crossings)), dtype=np.int64)
 
 
 def _simulate_parallel(P: _Propagator, jobs: list, workers: int) -> list:
-    """:func:`_simulate_jobs`, split over ``workers`` forked processes when there are enough jobs
-    (each trajectory is independent of the others)."""
-    n = min(workers, len(jobs) // _MIN_CHUNK_SIMULATIONS)
-    with _open_pool(P, n) as pool:
-        if pool is None:
-            return _simulate_jobs(P.L.sc, jobs)
-        res = pool.map(_pool_simulate, [jobs[w::n] for w in range(n)])
-    out = [None] * len(jobs)
-    for w in range(n):
-        out[w::n] = res[w]
-    return out
+    """:func:`_simulate_jobs`, split over ``workers`` forked processes when there are enough jobs."""
+    return _interleaved(P, jobs, workers, _MIN_CHUNK_SIMULATIONS, lambda j: _simulate_jobs(P.L.sc, j), _pool_simulate)
 
 
 def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None,

@@ -18,14 +18,16 @@ The expected verdicts come from the 50-digit reference simulator, not from the v
 from __future__ import annotations
 
 import json
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from vfexact import Outcome, simulate
+from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
-from vfexact.verify import VerifySettings, _circle_within, _Tree, _SAFE, _UNSAFE, _UNDECIDED, verify
+from vfexact.verify import (VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
+                            _UNDECIDED, verify)
 
 DATA = json.loads((Path(__file__).parent / "data" / "follow_points.json").read_text())
 
@@ -49,13 +51,20 @@ def test_formerly_undecided_configurations_are_decided(case, verdict, outcome):
 def test_circle_knowledge_must_cover_the_recorded_node():
     """A branch closes a cycle inside a recorded node only if its circle knowledge is at least the
     node's: the node's subtree was followed under its centre enclosure."""
-    none = (-1, np.nan, np.nan, np.nan, np.nan)
-    rec = (1, 0.0, 1.0, 5.0, 6.0)
+    none = (-1, np.nan, np.nan, np.nan, np.nan, -1, -1)
+    rec = (1, 0.0, 1.0, 5.0, 6.0, -1, -1)
     assert _circle_within(none, none) and _circle_within(rec, none)
     assert not _circle_within(none, rec)
-    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9), rec)
-    assert not _circle_within((0, 0.2, 0.8, 5.1, 5.9), rec)  # the other turn: another circle
-    assert not _circle_within((1, -0.1, 0.8, 5.1, 5.9), rec)
+    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1), rec)
+    assert not _circle_within((0, 0.2, 0.8, 5.1, 5.9, -1, -1), rec)  # the other turn: another circle
+    assert not _circle_within((1, -0.1, 0.8, 5.1, 5.9, -1, -1), rec)
+    # a node followed with an exact centre coordinate covers only branches with the same one
+    exact = (1, 0.0, 1.0, 5.0, 6.0, 7, -1)
+    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, 7, -1), exact)
+    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, 7, 3), exact)
+    assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1), exact)
+    assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, 8, -1), exact)
+    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, 7, 3), rec)  # more knowledge than the node: covered
 
 
 def test_cycle_leaf_inherits_unsafe_only_from_its_reference():
@@ -80,3 +89,55 @@ def test_cycle_leaf_inherits_unsafe_only_from_its_reference():
     t3.value[b] = _SAFE
     t3.refs[0] = [(b, a)]
     assert t3.evaluate(0) == _UNDECIDED
+
+
+# A 4 x 4 part of a deep-tier field (seed 29: d = 5/2, r = 6/5, tie "left"), north row first.  The
+# map edge is the obstacle.  Around the grid point (12.5, 15) of the full map (here (5, 5)): cells
+# commanding 0, 270 / 90, 135, so a turn may end exactly on a border, and a trajectory entering the
+# 270 cell from the west at heading 0 leaves it at exactly r from the grid line.
+_RING = [["G", Fraction(733, 10), 180, 180],
+         [270, 0, 270, Fraction(439, 2)],
+         [Fraction(381, 10), 0, 90, 135],
+         [Fraction(2181, 10), Fraction(2499, 10), 270, 315]]
+# configurations that circle for ever (the 50-digit simulator reports a loop):
+_RING_LOOPS = [
+    # through the turn that ends exactly on the border y = 5 (its centre, (7.4, 5), lies on it):
+    # the exit position is exactly r = 6/5 each lap, so the lap returns to the same exact state
+    (3.3263630114009715, 6.882340791830998, -0.022506033590641294),
+    # round a circle whose centre is on the same line at an unknown x: each lap returns exactly to
+    # the position it started from (an affine form S + 0 in the unknown position S)
+    (6.697930032305116, 3.1730193093498933, 1.8939611559947922),
+    (2.14445243464227, 3.6585075258507533, 3.1227838814744713),
+]
+
+
+def _follower_without_sets(sc):
+    """A follower whose border sets are undecided everywhere: every configuration is followed until
+    its branches reach the map edge, a goal, or close a cycle."""
+    L = _Layout(sc, VerifySettings(s_boxes=8, heading_boxes=8, line_boxes=16))
+    P = _Propagator(L)
+    P.S2o[:] = True
+    P.S1o[:] = True
+    return _Follower(P)
+
+
+def test_exact_centres_close_cycles_through_coincidences(monkeypatch):
+    sc = Scenario.from_rows(_RING, cell_size=Fraction(5, 2), turn_radius=Fraction(6, 5), tie="left",
+                            outside="obstacle")
+    pts = np.array(_RING_LOOPS)
+    for p in pts:
+        assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
+    # the same follower without the exact values: the enclosures grow each lap and never close
+    monkeypatch.setattr(_Follower, "_exact_state", lambda *a, **k: None)
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+
+
+def test_affine_forms():
+    lin = _Follower._lin
+    s = (0, Fraction(1), Fraction(0))
+    assert lin([(1, s)], Fraction(3, 2)) == (0, 1, Fraction(3, 2))
+    assert lin([(2, (0, Fraction(1), Fraction(1))), (-1, (0, Fraction(1), Fraction(5)))], 0) == (0, 1, -3)
+    assert lin([(1, s), (-1, s)], 7) == (-1, 0, 7)  # the unknown cancels: a rational
+    assert lin([(1, s), (1, (1, Fraction(1), Fraction(0)))], 0) is None  # two unknowns
+    assert lin([(1, None)], 0) is None

@@ -1025,9 +1025,18 @@ class _Branches:
     cx_hi: np.ndarray
     cy_lo: np.ndarray
     cy_hi: np.ndarray
+    # exact values known under the branch's hypotheses, as indices into the follower's table of
+    # rationals (-1: not known exactly): the centre's coordinates and the position ``s``
+    qcx: np.ndarray
+    qcy: np.ndarray
+    qs: np.ndarray
+    # a numeric-heading branch whose heading is known exactly although it has no exact-heading line
+    # on its border: index into the follower's table of headings (Fraction degrees, on the side), -1 none
+    qh: np.ndarray
 
-    FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx", "g", "cx_lo", "cx_hi", "cy_lo", "cy_hi")
-    INT_FIELDS = ("node", "bid", "hidx", "g")
+    FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx", "g", "cx_lo", "cx_hi", "cy_lo", "cy_hi",
+              "qcx", "qcy", "qs", "qh")
+    INT_FIELDS = ("node", "bid", "hidx", "g", "qcx", "qcy", "qs", "qh")
 
     @staticmethod
     def make(parts: list[dict]) -> "_Branches":
@@ -1050,11 +1059,12 @@ class _Branches:
         return len(self.node)
 
 
-def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi):
+def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, qs):
     """Candidates of one row (only one of which is the true continuation) that continue on the same
     border with the same exact heading and overlapping positions are replaced by one with the hull
     of their enclosures: the true state lies in it (coincidences such as a turn that completes
-    exactly on a border give two candidates for one state)."""
+    exactly on a border give two candidates for one state).  The exact position ``qs`` survives a
+    merge only when every merged candidate has it."""
     keep, hull, seen = [], {}, {}
     for m in idx:
         m = int(m)
@@ -1062,27 +1072,17 @@ def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi):
             keep.append(m)
             continue
         key = (int(nb[m]), int(hidx[m]))
-        if hidx[m] < 0 or key not in seen or not (
-            cands.s_lo[m] <= hull[seen[key]][1] and hull[seen[key]][0] <= cands.s_hi[m]
-        ):
-            # numeric headings, or disjoint positions: separate continuations
-            if hidx[m] < 0 or key not in seen:
-                if key not in seen:
-                    seen[key] = m
-                hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
-                keep.append(m)
-                continue
-            keep.append(m)
-            hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
+        first = seen.get(key)
+        if hidx[m] >= 0 and first is not None and cands.s_lo[m] <= hull[first][1] and hull[first][0] <= cands.s_hi[m]:
+            a = hull[first]
+            hull[first] = (min(a[0], cands.s_lo[m]), max(a[1], cands.s_hi[m]), np.fmin(a[2], h_lo[m]),
+                           np.fmax(a[3], h_hi[m]), a[4] if a[4] == qs[m] else -1)
             continue
-        if key not in seen:
+        # numeric headings, a first candidate, or disjoint positions: separate continuations
+        if first is None:
             seen[key] = m
-            keep.append(m)
-            hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
-            continue
-        a = hull[seen[key]]
-        b = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
-        hull[seen[key]] = (min(a[0], b[0]), max(a[1], b[1]), np.fmin(a[2], b[2]), np.fmax(a[3], b[3]))
+        hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(qs[m]))
+        keep.append(m)
     return np.array(keep, dtype=np.int64), hull
 
 
@@ -1098,9 +1098,18 @@ def _two_diff(a: np.ndarray, b: np.ndarray):
 _CIRCLE_FIELDS = ("cx_lo", "cx_hi", "cy_lo", "cy_hi")
 
 
+_EXACT_FIELDS = ("qcx", "qcy", "qs", "qh")
+# exact (sin, cos) of the headings on the axes, degrees
+_AXIS_SINCOS = {Fraction(0): (0, 1), Fraction(90): (1, 0), Fraction(180): (0, -1), Fraction(270): (-1, 0)}
+# the heading (degrees) of a perpendicular exit through each side
+_AXIS_OUT = {Side.E: Fraction(0), Side.N: Fraction(90), Side.W: Fraction(180), Side.S: Fraction(270)}
+_EXTRA_FIELDS = ("g",) + _CIRCLE_FIELDS + _EXACT_FIELDS
+
+
 def _no_circles(n: int) -> dict:
-    """Circle fields of ``n`` rows that know no circle (turn -1, centre NaN)."""
-    return {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS}}
+    """Circle and exact fields of ``n`` rows that know no circle (turn -1, centre NaN) and no exact value."""
+    return {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS},
+            **{f: np.full(n, -1, dtype=np.int64) for f in _EXACT_FIELDS}}
 
 
 def _circle_within(c, ref) -> bool:
@@ -1109,7 +1118,8 @@ def _circle_within(c, ref) -> bool:
     the configurations of its enclosure whose centre for that turn lies in it."""
     if ref[0] < 0:
         return True
-    return c[0] == ref[0] and ref[1] <= c[1] and c[2] <= ref[2] and ref[3] <= c[3] and c[4] <= ref[4]
+    return (c[0] == ref[0] and ref[1] <= c[1] and c[2] <= ref[2] and ref[3] <= c[3] and c[4] <= ref[4]
+            and (ref[5] < 0 or c[5] == ref[5]) and (ref[6] < 0 or c[6] == ref[6]))
 
 
 class _Follower:
@@ -1133,6 +1143,61 @@ class _Follower:
                 mant /= 2
             if abs(mant.numerator) * (max(sc.nx, sc.ny) + 2) < 2**53:
                 self._d_float = df
+        # the exact values the branches carry (qcx, qcy, qs index this table): affine forms
+        # (sym, coef, off) = coef * S + off in one unknown S, the true position of the branch that
+        # introduced symbol ``sym`` (sym -1: the rational ``off``)
+        self._qv: list[tuple] = []
+        self._qi: dict[tuple, int] = {}
+        self._syms: list[tuple[float, float]] = []  # per symbol: the enclosure of its position
+        self._hv: list[Fraction] = []  # exact headings of branches off the exact-heading lines (qh)
+        self._hi: dict[Fraction, int] = {}
+
+    def _intern(self, form: tuple) -> int:
+        hit = self._qi.get(form)
+        if hit is None:
+            hit = self._qi[form] = len(self._qv)
+            self._qv.append(form)
+        return hit
+
+    def _intern_heading(self, q: Fraction) -> int:
+        hit = self._hi.get(q)
+        if hit is None:
+            hit = self._hi[q] = len(self._hv)
+            self._hv.append(q)
+        return hit
+
+    @staticmethod
+    def _lin(terms, const: Fraction):
+        """``sum(c * form) + const`` for (c, form) in ``terms``, or None when a form is unknown or two
+        forms are in different unknowns."""
+        sym, coef, off = -1, Fraction(0), Fraction(const)
+        for c, f in terms:
+            if f is None:
+                return None
+            if f[0] >= 0:
+                if sym >= 0 and f[0] != sym:
+                    return None
+                sym = f[0]
+                coef += c * f[1]
+            off += c * f[2]
+        if coef == 0:
+            sym = -1
+        return (sym, coef, off)
+
+    def _heading_enclosure(self, q: Fraction) -> tuple[float, float]:
+        """Radian enclosure of the exact heading ``q`` (degrees)."""
+        lo, hi = self.L.T.ops.bounds(E._deg_enclosure(self.L.T.ops, [q]))
+        return float(np.min(lo)), float(np.max(hi))
+
+    def _enclosure(self, f: tuple) -> tuple[float, float]:
+        """Float enclosure of the value of form ``f``."""
+        if f[0] < 0:
+            return _enclose(f[2])
+        lo, hi = self._syms[f[0]]
+        a, b = f[1] * Fraction(lo) + f[2], f[1] * Fraction(hi) + f[2]
+        if a > b:
+            a, b = b, a
+        return _enclose(a)[0], _enclose(b)[1]
 
     def _interior_fast(self, pts: np.ndarray):
         """The rows of ``pts`` that lie clearly inside a free cell, with their cell and local coordinates.
@@ -1360,6 +1425,152 @@ class _Follower:
         out["cy_lo"][keep], out["cy_hi"][keep] = cy_lo[ok], cy_hi[ok]
         return out
 
+    def _exact_state(self, cands: E.Candidates, krow: np.ndarray, code, hidx, h_lo, h_hi, circ: dict, side: Side,
+                     br: "_Branches", exact_heads):
+        """Exact values of the candidates of border branches ``br`` (entering across ``side``), where the
+        branch knows enough: the centre of the turn circle, the exit position, and the exit heading of
+        a turn whose circle is centred exactly on the exit line.
+
+        Every value is exact under the candidate's hypothesis (that it is the true continuation): an
+        affine form ``coef * S + off`` with rational coefficients in at most one unknown ``S``, the
+        true position of a branch on an exact heading along an axis (0, 90, 180 or 270 degrees).
+        The entry point's coordinate across the border is the grid line; the other one is the
+        branch's position, a form when it carries one (``qs``), else a new unknown.  A turn that
+        starts on entry at an exact heading on an axis is centred at ``p + r (sin th, -cos th)``
+        (clockwise; the opposite sign counter-clockwise); one that continues in the same direction
+        keeps the parent's circle, and one that reverses is centred at ``2 p - c``.  A turn completed
+        at a heading on an axis, or a straight flight along an axis, leaves with the free coordinate
+        of its completion point.  A turn whose centre lies exactly on the exit line (a rational equal
+        to it) leaves it perpendicularly: when that is the cell's command the turn completes exactly
+        on the border (MODEL.md), and the candidate continues on the command's exact-heading line as
+        the completed-turn candidate of the same state does.
+
+        Two things follow that the enclosures alone cannot give.  A circle centred on a grid line
+        whose turn ends exactly on a border is followed as the one state it is.  And a trajectory
+        that comes back to the same exact heading line at the position form ``S`` itself (a
+        periodic orbit through a continuum of positions, such as a circle around a point between
+        cells) comes back with exactly the enclosure it started from, so its cycle closes.  The
+        enclosures are intersected with the exact values; where an intersection would be empty the
+        value is not used.  ``circ``, ``hidx``, ``h_lo``, ``h_hi`` and the candidates' positions are
+        updated in place.
+        """
+        n = len(br)
+        if not len(cands) or not n:
+            return
+        axis_row = np.zeros(n, dtype=bool)
+        if exact_heads is not None:
+            axis_row = np.array([q % 90 == 0 for q in exact_heads], dtype=bool)
+        rel = (br.qs >= 0) | (br.qcx >= 0) | (br.qcy >= 0) | axis_row
+        sel = np.nonzero((code == 3) & rel[cands.row])[0]
+        if not len(sel):
+            return
+        L, T = self.L, self.L.T
+        Q, lin = self._qv, self._lin
+        d, r = T.d_exact, T.r_exact
+        cands.s_lo, cands.s_hi = cands.s_lo.copy(), cands.s_hi.copy()
+        vertical_entry = side in (Side.W, Side.E)
+        new_sym: dict[int, tuple] = {}
+        for m in sel.tolist():
+            row = int(cands.row[m])
+            k = int(krow[row])
+            i, j = T.cells[k]
+            ox, oy = i * d, j * d
+            qs = int(br.qs[row])
+            if qs >= 0:
+                s_in = Q[qs]
+            elif axis_row[row]:
+                s_in = new_sym.get(row)
+                if s_in is None:
+                    self._syms.append((float(br.s_lo[row]), float(br.s_hi[row])))
+                    s_in = new_sym[row] = (len(self._syms) - 1, Fraction(1), Fraction(0))
+            else:
+                s_in = None
+            # the entry point: the grid line across the border, the position along it
+            if vertical_entry:
+                px = (-1, Fraction(0), ox if side is Side.W else ox + d)
+                py = lin([(1, s_in)], oy)
+            else:
+                py = (-1, Fraction(0), oy if side is Side.S else oy + d)
+                px = lin([(1, s_in)], ox)
+            t = int(cands.turn[m])
+            kind = int(cands.kind[m])
+            a = int(cands.exit[m])
+            exit_side = SIDES[a]
+            cmd = T.theta_c[k]
+            ex_vertical = exit_side in (Side.W, Side.E)
+            o_free = oy if ex_vertical else ox
+            s_out = None
+            if t == E.TURN_S:
+                # straight from entry, along the command exactly; on an axis the free coordinate stays
+                if cmd % 90 == 0 and a == SIDE_INDEX[side.opposite]:
+                    s_out = s_in
+            else:
+                sg = 1 if t == E.TURN_R else -1
+                pg = int(br.g[row])
+                pcx = Q[int(br.qcx[row])] if br.qcx[row] >= 0 else None
+                pcy = Q[int(br.qcy[row])] if br.qcy[row] >= 0 else None
+                if pg == t:
+                    cx, cy = pcx, pcy
+                elif exact_heads is not None and axis_row[row]:
+                    sn, cs = _AXIS_SINCOS[exact_heads[row] % 360]
+                    cx, cy = lin([(1, px)], sg * r * sn), lin([(1, py)], -sg * r * cs)
+                elif pg >= 0:
+                    cx, cy = lin([(2, px), (-1, pcx)], 0), lin([(2, py), (-1, pcy)], 0)
+                else:
+                    cx = cy = None
+                if cx is None and cy is None:
+                    continue
+                if kind == E.KIND_C and hidx[m] < 0 and circ["g"][m] == t:
+                    # leaves still turning on this circle: carry the exact centre, tighten its enclosure
+                    for f, lo_f, hi_f in (("qcx", "cx_lo", "cx_hi"), ("qcy", "cy_lo", "cy_hi")):
+                        q = cx if f == "qcx" else cy
+                        if q is None:
+                            continue
+                        lo, hi = self._enclosure(q)
+                        nl, nh = max(circ[lo_f][m], lo), min(circ[hi_f][m], hi)
+                        if nl <= nh:
+                            circ[f][m] = self._intern(q)
+                            circ[lo_f][m], circ[hi_f][m] = nl, nh
+                    if circ["qcx"][m] < 0:
+                        cx = None
+                    if circ["qcy"][m] < 0:
+                        cy = None
+                    line = (ox if exit_side is Side.W else ox + d) if ex_vertical else (oy if exit_side is Side.S else oy + d)
+                    c_fixed, c_free = (cx, cy) if ex_vertical else (cy, cx)
+                    if c_fixed is None or c_fixed[0] >= 0 or c_fixed[2] != line:
+                        continue
+                    # centred on the exit line: the exit is perpendicular to it, at c_free +- r
+                    plus_cw = exit_side in (Side.E, Side.S)
+                    sigma = 1 if plus_cw == (t == E.TURN_R) else -1
+                    s_out = lin([(1, c_free)], sigma * r - o_free)
+                    if _AXIS_OUT[exit_side] == cmd and L.cmd_hidx[k, a] >= 0:
+                        # the turn completes exactly on the border: the command's exact-heading line
+                        hidx[m] = L.cmd_hidx[k, a]
+                        h_lo[m] = h_hi[m] = np.nan
+                        circ["g"][m] = -1
+                        for f in _CIRCLE_FIELDS:
+                            circ[f][m] = np.nan
+                        circ["qcx"][m] = circ["qcy"][m] = -1
+                    else:
+                        # the heading is exactly the perpendicular one, which has no line on the next
+                        # border: the branch stays numeric (a tight enclosure) and knows it exactly
+                        hq = normalise_on_side(exit_side.opposite, _AXIS_OUT[exit_side])
+                        lo, hi = self._heading_enclosure(hq)
+                        nl, nh = max(h_lo[m], lo), min(h_hi[m], hi)
+                        if nl <= nh:
+                            h_lo[m], h_hi[m] = nl, nh
+                            circ["qh"][m] = self._intern_heading(hq)
+                elif kind == E.KIND_CS and cmd % 90 == 0 and _AXIS_OUT[exit_side] == cmd:
+                    # completes at the command on an axis, then flies straight out along it
+                    sn, cs = _AXIS_SINCOS[cmd]
+                    s_out = lin([(1, cy)], sg * r * cs - o_free) if ex_vertical else lin([(1, cx)], -sg * r * sn - o_free)
+            if s_out is not None:
+                lo, hi = self._enclosure(s_out)
+                nl, nh = max(cands.s_lo[m], lo), min(cands.s_hi[m], hi)
+                if nl <= nh:
+                    cands.s_lo[m], cands.s_hi[m] = nl, nh
+                    circ["qs"][m] = self._intern(s_out)
+
     def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray,
                 circ: dict | None = None):
         """Attach each row's candidates to its tree node; return the continuing branches.
@@ -1416,8 +1627,8 @@ class _Follower:
         parts = [{
             "key": np.stack([rows[easy_c][go], pos[easy_c][go]], axis=1),
             "node": leaf[easy_c][go], "bid": nb[ci[go]], "s_lo": cands.s_lo[ci[go]], "s_hi": cands.s_hi[ci[go]],
-            "h_lo": h_lo[ci[go]], "h_hi": h_hi[ci[go]], "hidx": hidx[ci[go]], "g": circ["g"][ci[go]],
-            **{f: circ[f][ci[go]] for f in _CIRCLE_FIELDS},
+            "h_lo": h_lo[ci[go]], "h_hi": h_hi[ci[go]], "hidx": hidx[ci[go]],
+            **{f: circ[f][ci[go]] for f in _EXTRA_FIELDS},
         }]
         # the others, one by one
         out = {f: [] for f in ("key",) + _Branches.FIELDS}
@@ -1436,7 +1647,7 @@ class _Follower:
                 idx = np.array([m for g in turns for m in idx if cands.turn[m] == g])
                 groups = turns
             else:
-                idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi)
+                idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, circ["qs"])
                 leaves = [node] if len(idx) == 1 else tree.split(node, 1, len(idx))
             for p, (lf, m) in enumerate(zip(leaves, idx)):
                 c = int(code[m])
@@ -1446,14 +1657,16 @@ class _Follower:
                 out["key"].append((r, p))
                 out["node"].append(lf)
                 out["bid"].append(int(nb[m]))
-                raw = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m])
-                sl, sh, hl, hh = hull.get(int(m), raw) if groups is None else raw
+                raw = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(circ["qs"][m]))
+                sl, sh, hl, hh, q = hull.get(int(m), raw) if groups is None else raw
                 out["s_lo"].append(sl)
                 out["s_hi"].append(sh)
                 out["h_lo"].append(hl)
                 out["h_hi"].append(hh)
+                out["qs"].append(q)
                 out["hidx"].append(int(hidx[m]))
-                out["g"].append(int(circ["g"][m]))
+                for f in ("g", "qcx", "qcy", "qh"):
+                    out[f].append(int(circ[f][m]))
                 for f in _CIRCLE_FIELDS:
                     out[f].append(circ[f][m])
         if out["node"]:
@@ -1484,19 +1697,26 @@ class _Follower:
         exact = (br.hidx >= 0)
         s_lo, s_hi = br.s_lo.tolist(), br.s_hi.tolist()
         h_lo, h_hi = np.where(exact, 0.0, br.h_lo).tolist(), np.where(exact, 0.0, br.h_hi).tolist()
-        circles = list(zip(br.g.tolist(), br.cx_lo.tolist(), br.cx_hi.tolist(), br.cy_lo.tolist(), br.cy_hi.tolist()))
+        circles = list(zip(br.g.tolist(), br.cx_lo.tolist(), br.cx_hi.tolist(), br.cy_lo.tolist(), br.cy_hi.tolist(),
+                           br.qcx.tolist(), br.qcy.tolist()))
+        qss = br.qs.tolist()
+        qhs = br.qh.tolist()
         for m in range(len(br)):
             key = (roots[m], bids[m], hidxs[m])
             lo, hi, hl, hh = s_lo[m], s_hi[m], h_lo[m], h_hi[m]
             recs = seen.get(key)
             node = nodes[m]
             circle = circles[m]
+            qs = qss[m]
+            qh = qhs[m]
             if recs is None:
-                seen[key] = [[lo, hi, hl, hh, node, circle]]
+                seen[key] = [[lo, hi, hl, hh, node, circle, qs, qh]]
                 continue
             ref = -1
             for rec in recs:
-                if rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3] and _circle_within(circle, rec[5]):
+                # a node followed with an exact position (or centre) proves nothing about other positions
+                if (rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3] and (rec[6] < 0 or qs == rec[6])
+                        and (rec[7] < 0 or qh == rec[7]) and _circle_within(circle, rec[5])):
                     ref = rec[4]
                     break
             if ref >= 0:
@@ -1504,7 +1724,7 @@ class _Follower:
                 tree.refs.setdefault(roots[m], []).append((node, ref))
                 keep[m] = False
                 continue
-            recs.append([lo, hi, hl, hh, node, circle])
+            recs.append([lo, hi, hl, hh, node, circle, qs, qh])
         return br.take(np.nonzero(keep)[0])
 
     def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
@@ -1526,25 +1746,34 @@ class _Follower:
             steps += 1
             nxt = []
             side = br.bid % 4
+            group = np.where(br.hidx >= 0, 1, np.where(br.qh >= 0, 2, 0))
             for a in range(4):
-                for exact in (False, True):
-                    m = np.nonzero((side == a) & ((br.hidx >= 0) == exact))[0]
+                for kind in (0, 1, 2):  # numeric heading, on an exact-heading line, exact off the lines
+                    m = np.nonzero((side == a) & (group == kind))[0]
                     if not len(m):
                         continue
                     sub = br.take(m)
                     k = sub.bid // 4
-                    if exact:
+                    exact = kind == 1
+                    if kind == 1:
                         heads = [L.heads[int(b)][int(h)] for b, h in zip(sub.bid, sub.hidx)]
                         info = (L.head_lo[sub.bid, sub.hidx], L.head_hi[sub.bid, sub.hidx], L.head_mask[sub.bid, sub.hidx])
                         cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads, exact_info=info)
                         or_rows = L.head_or[sub.bid, sub.hidx]
+                    elif kind == 2:
+                        heads = [self._hv[int(q)] for q in sub.qh]
+                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads)
+                        both = (1 << E.TURN_L) | (1 << E.TURN_R)
+                        or_rows = np.array([E.exact_turn_mask(T, int(kk), q) == both for kk, q in zip(k, heads)], dtype=bool)
                     else:
                         heads = None
                         cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, sub.h_lo, sub.h_hi)
                         or_rows = np.zeros(len(m), dtype=bool)
-                    code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads)
+                    # chords of headings off the lines stay numeric: there is no line to continue on
+                    code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads if exact else None)
                     circ = self._circles(cands, k, code, hidx, h_lo, h_hi, self._entry(SIDES[a], sub, exact),
-                                         {f: getattr(sub, f) for f in ("g",) + _CIRCLE_FIELDS})
+                                         {f: getattr(sub, f) for f in _EXTRA_FIELDS})
+                    self._exact_state(cands, k, code, hidx, h_lo, h_hi, circ, SIDES[a], sub, heads)
                     nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
             if len(br):
@@ -1565,8 +1794,10 @@ class _Follower:
         s = np.asarray(s, dtype=float)
         th = np.asarray(theta, dtype=float)
         hidx = np.asarray(hidx, dtype=np.int64)
+        extra = _no_circles(n)
+        extra["qs"] = np.array([self._intern((-1, Fraction(0), Fraction(v))) for v in s.tolist()], dtype=np.int64)
         br = _Branches(np.arange(n, dtype=np.int64), np.asarray(bids, dtype=np.int64), s.copy(), s.copy(),
-                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx, **_no_circles(n))
+                       np.where(hidx < 0, th, np.nan), np.where(hidx < 0, th, np.nan), hidx, **extra)
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
@@ -1643,6 +1874,7 @@ class _Follower:
             border["h_lo"].append(h_lo_)
             border["h_hi"].append(h_hi_)
             border["hidx"].append(-1)
+            border["qs"].append(self._intern((-1, Fraction(0), s_val)))
         starts = []
         rows = np.asarray(interior["row"], dtype=np.int64)
         k = np.asarray(interior["k"], dtype=np.int64)

@@ -141,3 +141,20 @@ def test_affine_forms():
     assert lin([(1, s), (-1, s)], 7) == (-1, 0, 7)  # the unknown cancels: a rational
     assert lin([(1, s), (1, (1, Fraction(1), Fraction(0)))], 0) is None  # two unknowns
     assert lin([(1, None)], 0) is None
+
+
+def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
+    """Deep-tier seed 2 (adversarial, d = 1, r = 4.82, tie "both"): a circle centred exactly on the
+    grid line y = 5 crosses it perpendicularly, at exactly 270 degrees, into a cell commanding 90: a
+    tie, and under "both" one of the two turns reaches the obstacle.  The branch knows the heading
+    exactly (no exact-heading line exists for it there) and is stepped with the tie's OR."""
+    sc = random_scenario(np.random.default_rng(2002), min_size=6, max_size=12, kinds=("adversarial",))
+    pts = np.array([(3.543430003478348, 11.303077730141622, -1.6309664744168213),
+                    (3.4760709952568947, 11.5538940844725, -1.551479145592307),
+                    (3.505474647410402, 9.689348759572304, -1.3687406183969038)])
+    for p in pts:
+        assert simulate(sc, *p, digits=50).outcome is Outcome.OBSTACLE
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNSAFE] * len(pts)
+    # with the heading only as an enclosure, the two turns are an AND (which is true is unknown)
+    monkeypatch.setattr(_Follower, "_intern_heading", lambda self, q: -1)
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)

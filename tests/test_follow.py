@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import vfexact.verify as verify_module
 from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
 from vfexact.verify import (VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
@@ -157,4 +158,27 @@ def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNSAFE] * len(pts)
     # with the heading only as an enclosure, the two turns are an AND (which is true is unknown)
     monkeypatch.setattr(_Follower, "_intern_heading", lambda self, q: -1)
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+
+
+# Another 4 x 4 part of the same field, one row higher: cells commanding 73.3 and 253.3 degrees
+# (opposite, so every arrival from one into the other is a tie), with 180 and 0 around them.
+_UTURNS = [[180, Fraction(346, 5), 0, 0],
+           [90, Fraction(2533, 10), 180, 135],
+           ["G", Fraction(733, 10), 180, 180],
+           [270, 0, 270, Fraction(439, 2)]]
+
+
+def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
+    """Loops of two U-turns (at the tie, and a half circle over three cells) joined by straight
+    flights at 73.3 and 253.3 degrees: the position along a border is an irrational function of
+    the line flown, but the line's offset is an affine form that returns exactly to itself."""
+    sc = Scenario.from_rows(_UTURNS, cell_size=Fraction(5, 2), turn_radius=Fraction(6, 5), tie="left",
+                            outside="obstacle")
+    pts = np.array([(3.80309027, 6.46162317, -3.06437728), (3.47934988, 6.15385537, -2.20247578)])
+    for p in pts:
+        assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
+    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
+    # without unknowns for the line offsets the enclosures grow each lap and never close
+    monkeypatch.setattr(verify_module, "_OFFSET_UNKNOWNS_AFTER", 10**9)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)

@@ -1033,10 +1033,14 @@ class _Branches:
     # a numeric-heading branch whose heading is known exactly although it has no exact-heading line
     # on its border: index into the follower's table of headings (Fraction degrees, on the side), -1 none
     qh: np.ndarray
+    # on an exact heading th off the axes: the form of the line's offset -sin(th) x + cos(th) y (qn);
+    # on a circle: the form of its centre's offset on the normal of a heading, (th, form) (qcn)
+    qn: np.ndarray
+    qcn: np.ndarray
 
     FIELDS = ("node", "bid", "s_lo", "s_hi", "h_lo", "h_hi", "hidx", "g", "cx_lo", "cx_hi", "cy_lo", "cy_hi",
-              "qcx", "qcy", "qs", "qh")
-    INT_FIELDS = ("node", "bid", "hidx", "g", "qcx", "qcy", "qs", "qh")
+              "qcx", "qcy", "qs", "qh", "qn", "qcn")
+    INT_FIELDS = ("node", "bid", "hidx", "g", "qcx", "qcy", "qs", "qh", "qn", "qcn")
 
     @staticmethod
     def make(parts: list[dict]) -> "_Branches":
@@ -1059,12 +1063,12 @@ class _Branches:
         return len(self.node)
 
 
-def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, qs):
+def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, qs, qn):
     """Candidates of one row (only one of which is the true continuation) that continue on the same
     border with the same exact heading and overlapping positions are replaced by one with the hull
     of their enclosures: the true state lies in it (coincidences such as a turn that completes
-    exactly on a border give two candidates for one state).  The exact position ``qs`` survives a
-    merge only when every merged candidate has it."""
+    exactly on a border give two candidates for one state).  An exact position ``qs`` (or line
+    offset ``qn``) survives a merge only when every merged candidate has it."""
     keep, hull, seen = [], {}, {}
     for m in idx:
         m = int(m)
@@ -1076,12 +1080,12 @@ def _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, qs):
         if hidx[m] >= 0 and first is not None and cands.s_lo[m] <= hull[first][1] and hull[first][0] <= cands.s_hi[m]:
             a = hull[first]
             hull[first] = (min(a[0], cands.s_lo[m]), max(a[1], cands.s_hi[m]), np.fmin(a[2], h_lo[m]),
-                           np.fmax(a[3], h_hi[m]), a[4] if a[4] == qs[m] else -1)
+                           np.fmax(a[3], h_hi[m]), a[4] if a[4] == qs[m] else -1, a[5] if a[5] == qn[m] else -1)
             continue
         # numeric headings, a first candidate, or disjoint positions: separate continuations
         if first is None:
             seen[key] = m
-        hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(qs[m]))
+        hull[m] = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(qs[m]), int(qn[m]))
         keep.append(m)
     return np.array(keep, dtype=np.int64), hull
 
@@ -1098,7 +1102,9 @@ def _two_diff(a: np.ndarray, b: np.ndarray):
 _CIRCLE_FIELDS = ("cx_lo", "cx_hi", "cy_lo", "cy_hi")
 
 
-_EXACT_FIELDS = ("qcx", "qcy", "qs", "qh")
+_EXACT_FIELDS = ("qcx", "qcy", "qs", "qh", "qn", "qcn")
+# crossings followed before new unknowns are introduced for exact headings off the axes (loops are long)
+_OFFSET_UNKNOWNS_AFTER = 6
 # exact (sin, cos) of the headings on the axes, degrees
 _AXIS_SINCOS = {Fraction(0): (0, 1), Fraction(90): (1, 0), Fraction(180): (0, -1), Fraction(270): (-1, 0)}
 # the heading (degrees) of a perpendicular exit through each side
@@ -1110,6 +1116,15 @@ def _no_circles(n: int) -> dict:
     """Circle and exact fields of ``n`` rows that know no circle (turn -1, centre NaN) and no exact value."""
     return {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS},
             **{f: np.full(n, -1, dtype=np.int64) for f in _EXACT_FIELDS}}
+
+
+def _interned(values: list, index: dict, key) -> int:
+    """The index of ``key`` in the table ``values`` (appended if new; ``index`` maps keys to indices)."""
+    hit = index.get(key)
+    if hit is None:
+        hit = index[key] = len(values)
+        values.append(key)
+    return hit
 
 
 def _circle_within(c, ref) -> bool:
@@ -1148,23 +1163,28 @@ class _Follower:
         # introduced symbol ``sym`` (sym -1: the rational ``off``)
         self._qv: list[tuple] = []
         self._qi: dict[tuple, int] = {}
-        self._syms: list[tuple[float, float]] = []  # per symbol: the enclosure of its position
+        # per unknown: the enclosure of its value (None for line offsets, which are not enclosed) and
+        # its home, the (bid, hidx, node) of the branch whose true position (or line offset) it is
+        self._syms: list[tuple[float, float] | None] = []
+        self._sym_home: list[tuple[int, int, int]] = []
+        self._qcn: list[tuple] = []  # (heading, form) of centre offsets, indexed by qcn
+        self._qcn_i: dict[tuple, int] = {}
         self._hv: list[Fraction] = []  # exact headings of branches off the exact-heading lines (qh)
         self._hi: dict[Fraction, int] = {}
 
     def _intern(self, form: tuple) -> int:
-        hit = self._qi.get(form)
-        if hit is None:
-            hit = self._qi[form] = len(self._qv)
-            self._qv.append(form)
-        return hit
+        return _interned(self._qv, self._qi, form)
+
+    def _intern_centre_offset(self, th: Fraction, form: tuple) -> int:
+        return _interned(self._qcn, self._qcn_i, (th, form))
 
     def _intern_heading(self, q: Fraction) -> int:
-        hit = self._hi.get(q)
-        if hit is None:
-            hit = self._hi[q] = len(self._hv)
-            self._hv.append(q)
-        return hit
+        return _interned(self._hv, self._hi, q)
+
+    def _new_unknown(self, enclosure, bid: int, hidx: int, node: int) -> tuple:
+        self._syms.append(enclosure)
+        self._sym_home.append((bid, hidx, node))
+        return (len(self._syms) - 1, Fraction(1), Fraction(0))
 
     @staticmethod
     def _lin(terms, const: Fraction):
@@ -1193,7 +1213,10 @@ class _Follower:
         """Float enclosure of the value of form ``f``."""
         if f[0] < 0:
             return _enclose(f[2])
-        lo, hi = self._syms[f[0]]
+        enc = self._syms[f[0]]
+        if enc is None:
+            return -np.inf, np.inf
+        lo, hi = enc
         a, b = f[1] * Fraction(lo) + f[2], f[1] * Fraction(hi) + f[2]
         if a > b:
             a, b = b, a
@@ -1426,7 +1449,7 @@ class _Follower:
         return out
 
     def _exact_state(self, cands: E.Candidates, krow: np.ndarray, code, hidx, h_lo, h_hi, circ: dict, side: Side,
-                     br: "_Branches", exact_heads):
+                     br: "_Branches", exact_heads, steps: int = 0):
         """Exact values of the candidates of border branches ``br`` (entering across ``side``), where the
         branch knows enough: the centre of the turn circle, the exit position, and the exit heading of
         a turn whose circle is centred exactly on the exit line.
@@ -1460,7 +1483,9 @@ class _Follower:
         axis_row = np.zeros(n, dtype=bool)
         if exact_heads is not None:
             axis_row = np.array([q % 90 == 0 for q in exact_heads], dtype=bool)
-        rel = (br.qs >= 0) | (br.qcx >= 0) | (br.qcy >= 0) | axis_row
+        rel = (br.qs >= 0) | (br.qcx >= 0) | (br.qcy >= 0) | (br.qn >= 0) | (br.qcn >= 0) | axis_row
+        if exact_heads is not None and steps >= _OFFSET_UNKNOWNS_AFTER:
+            rel |= ~axis_row
         sel = np.nonzero((code == 3) & rel[cands.row])[0]
         if not len(sel):
             return
@@ -1481,10 +1506,14 @@ class _Follower:
             elif axis_row[row]:
                 s_in = new_sym.get(row)
                 if s_in is None:
-                    self._syms.append((float(br.s_lo[row]), float(br.s_hi[row])))
-                    s_in = new_sym[row] = (len(self._syms) - 1, Fraction(1), Fraction(0))
+                    s_in = new_sym[row] = self._new_unknown((float(br.s_lo[row]), float(br.s_hi[row])),
+                                                            int(br.bid[row]), int(br.hidx[row]), int(br.node[row]))
             else:
                 s_in = None
+            if exact_heads is not None and not axis_row[row]:
+                # an exact heading off the axes: follow the line's offset instead
+                self._offset_step(m, row, cands, k, exact_heads[row] % 360, circ, hidx, br, new_sym, steps)
+                continue
             # the entry point: the grid line across the border, the position along it
             if vertical_entry:
                 px = (-1, Fraction(0), ox if side is Side.W else ox + d)
@@ -1518,39 +1547,45 @@ class _Follower:
                     cx, cy = lin([(2, px), (-1, pcx)], 0), lin([(2, py), (-1, pcy)], 0)
                 else:
                     cx = cy = None
+                if pg == t and br.qcn[row] >= 0:
+                    self._offset_circle(m, row, cands, k, circ, hidx, br, sg)
                 if cx is None and cy is None:
                     continue
-                if kind == E.KIND_C and hidx[m] < 0 and circ["g"][m] == t:
-                    # leaves still turning on this circle: carry the exact centre, tighten its enclosure
-                    for f, lo_f, hi_f in (("qcx", "cx_lo", "cx_hi"), ("qcy", "cy_lo", "cy_hi")):
-                        q = cx if f == "qcx" else cy
-                        if q is None:
-                            continue
-                        lo, hi = self._enclosure(q)
-                        nl, nh = max(circ[lo_f][m], lo), min(circ[hi_f][m], hi)
-                        if nl <= nh:
-                            circ[f][m] = self._intern(q)
-                            circ[lo_f][m], circ[hi_f][m] = nl, nh
-                    if circ["qcx"][m] < 0:
-                        cx = None
-                    if circ["qcy"][m] < 0:
-                        cy = None
+                if kind == E.KIND_C:
+                    if hidx[m] < 0 and circ["g"][m] == t:
+                        # leaves still turning on this circle: carry the exact centre, tighten its enclosure
+                        for f, lo_f, hi_f in (("qcx", "cx_lo", "cx_hi"), ("qcy", "cy_lo", "cy_hi")):
+                            q = cx if f == "qcx" else cy
+                            if q is None:
+                                continue
+                            lo, hi = self._enclosure(q)
+                            nl, nh = max(circ[lo_f][m], lo), min(circ[hi_f][m], hi)
+                            if nl <= nh:
+                                circ[f][m] = self._intern(q)
+                                circ[lo_f][m], circ[hi_f][m] = nl, nh
+                        if circ["qcx"][m] < 0:
+                            cx = None
+                        if circ["qcy"][m] < 0:
+                            cy = None
                     line = (ox if exit_side is Side.W else ox + d) if ex_vertical else (oy if exit_side is Side.S else oy + d)
                     c_fixed, c_free = (cx, cy) if ex_vertical else (cy, cx)
                     if c_fixed is None or c_fixed[0] >= 0 or c_fixed[2] != line:
                         continue
-                    # centred on the exit line: the exit is perpendicular to it, at c_free +- r
+                    # centred on the exit line: the exit is perpendicular to it, at c_free +- r (also a
+                    # chord back out through the entry side, a half circle, on its exact heading)
                     plus_cw = exit_side in (Side.E, Side.S)
                     sigma = 1 if plus_cw == (t == E.TURN_R) else -1
                     s_out = lin([(1, c_free)], sigma * r - o_free)
-                    if _AXIS_OUT[exit_side] == cmd and L.cmd_hidx[k, a] >= 0:
+                    if hidx[m] >= 0:
+                        pass  # a chord: its heading is exact already, the position is what is new
+                    elif _AXIS_OUT[exit_side] == cmd and L.cmd_hidx[k, a] >= 0:
                         # the turn completes exactly on the border: the command's exact-heading line
                         hidx[m] = L.cmd_hidx[k, a]
                         h_lo[m] = h_hi[m] = np.nan
                         circ["g"][m] = -1
                         for f in _CIRCLE_FIELDS:
                             circ[f][m] = np.nan
-                        circ["qcx"][m] = circ["qcy"][m] = -1
+                        circ["qcx"][m] = circ["qcy"][m] = circ["qcn"][m] = -1
                     else:
                         # the heading is exactly the perpendicular one, which has no line on the next
                         # border: the branch stays numeric (a tight enclosure) and knows it exactly
@@ -1570,6 +1605,68 @@ class _Follower:
                 if nl <= nh:
                     cands.s_lo[m], cands.s_hi[m] = nl, nh
                     circ["qs"][m] = self._intern(s_out)
+
+    def _offset_step(self, m, row, cands, k, th, circ, hidx, br, new_sym, steps):
+        """:meth:`_exact_state` for candidate ``m`` of a branch on the exact heading ``th`` (degrees,
+        off the axes).  Its line offset ``n = -sin(th) x + cos(th) y`` is a form (``qn``), or a new
+        unknown once the branch has been followed for a while.  A turn that starts on the line is
+        centred at offset ``n - sg r`` on the same normal (``sg`` +1 clockwise, -1 counter-clockwise);
+        a straight flight keeps the line."""
+        qn = int(br.qn[row])
+        if qn >= 0:
+            n_in = self._qv[qn]
+        elif steps >= _OFFSET_UNKNOWNS_AFTER:
+            n_in = new_sym.get(("n", row))
+            if n_in is None:
+                n_in = new_sym[("n", row)] = self._new_unknown(None, int(br.bid[row]), int(br.hidx[row]), int(br.node[row]))
+        else:
+            return
+        t = int(cands.turn[m])
+        if t == E.TURN_S:
+            if hidx[m] >= 0:
+                circ["qn"][m] = self._intern(n_in)
+            return
+        sg = 1 if t == E.TURN_R else -1
+        centre = self._lin([(1, n_in)], -sg * self.L.T.r_exact)
+        if int(cands.kind[m]) == E.KIND_C and hidx[m] < 0 and circ["g"][m] == t:
+            circ["qcn"][m] = self._intern_centre_offset(th, centre)
+        elif int(cands.kind[m]) == E.KIND_CS:
+            self._offset_complete(m, cands, k, th, centre, circ, hidx, sg)
+
+    def _offset_circle(self, m, row, cands, k, circ, hidx, br, sg):
+        """A branch on a circle whose centre offset is known (``qcn``), turning on the same circle."""
+        th, centre = self._qcn[int(br.qcn[row])]
+        if int(cands.kind[m]) == E.KIND_C and hidx[m] < 0 and circ["g"][m] >= 0:
+            circ["qcn"][m] = int(br.qcn[row])
+        elif int(cands.kind[m]) == E.KIND_CS:
+            self._offset_complete(m, cands, k, th, centre, circ, hidx, sg)
+
+    def _offset_complete(self, m, cands, k, th, centre, circ, hidx, sg):
+        """A turn with centre offset ``centre`` on the normal of ``th`` that completes at the command
+        ``phi`` and leaves straight: when ``phi`` is ``th`` or ``th + 180`` degrees, the centre's offset
+        on phi's normal is known, and the line flown out has offset ``n_phi(c) + sg r``.  On an axis
+        that is the position along the exit border."""
+        if hidx[m] < 0:
+            return
+        T = self.L.T
+        phi = T.theta_c[k]
+        dth = (phi - th) % 360
+        if dth not in (0, 180):
+            return
+        n_out = self._lin([(1 if dth == 0 else -1, centre)], sg * T.r_exact)
+        if phi % 90 == 0:
+            # n = y, -x, -y, x for 0, 90, 180, 270 degrees; the position is the free coordinate
+            i, j = T.cells[k]
+            o_free = (j if phi in (0, 180) else i) * T.d_exact
+            sign = 1 if phi in (0, 270) else -1
+            s_out = self._lin([(sign, n_out)], -o_free)
+            lo, hi = self._enclosure(s_out)
+            nl, nh = max(cands.s_lo[m], lo), min(cands.s_hi[m], hi)
+            if nl <= nh:
+                cands.s_lo[m], cands.s_hi[m] = nl, nh
+                circ["qs"][m] = self._intern(s_out)
+        else:
+            circ["qn"][m] = self._intern(n_out)
 
     def _expand(self, tree: _Tree, nodes: np.ndarray, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, or_rows: np.ndarray,
                 circ: dict | None = None):
@@ -1647,7 +1744,7 @@ class _Follower:
                 idx = np.array([m for g in turns for m in idx if cands.turn[m] == g])
                 groups = turns
             else:
-                idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, circ["qs"])
+                idx, hull = _merge_same_target(idx, code, nb, hidx, cands, h_lo, h_hi, circ["qs"], circ["qn"])
                 leaves = [node] if len(idx) == 1 else tree.split(node, 1, len(idx))
             for p, (lf, m) in enumerate(zip(leaves, idx)):
                 c = int(code[m])
@@ -1657,15 +1754,16 @@ class _Follower:
                 out["key"].append((r, p))
                 out["node"].append(lf)
                 out["bid"].append(int(nb[m]))
-                raw = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(circ["qs"][m]))
-                sl, sh, hl, hh, q = hull.get(int(m), raw) if groups is None else raw
+                raw = (cands.s_lo[m], cands.s_hi[m], h_lo[m], h_hi[m], int(circ["qs"][m]), int(circ["qn"][m]))
+                sl, sh, hl, hh, q, qn = hull.get(int(m), raw) if groups is None else raw
                 out["s_lo"].append(sl)
                 out["s_hi"].append(sh)
                 out["h_lo"].append(hl)
                 out["h_hi"].append(hh)
                 out["qs"].append(q)
+                out["qn"].append(qn)
                 out["hidx"].append(int(hidx[m]))
-                for f in ("g", "qcx", "qcy", "qh"):
+                for f in ("g", "qcx", "qcy", "qh", "qcn"):
                     out[f].append(int(circ[f][m]))
                 for f in _CIRCLE_FIELDS:
                     out[f].append(circ[f][m])
@@ -1687,7 +1785,10 @@ class _Follower:
         never used to prove "unsafe".  A cycle leaf is unsafe when the node whose enclosure contains
         it is proved unsafe (:meth:`_Tree.evaluate`); this decides, for example, a branch that
         merges into a sibling's state after a coincidence the enclosures cannot resolve (a turn that
-        may end on the border or just before it).
+        may end on the border or just before it).  A branch on an exact-heading line whose position
+        (or line offset) is exactly an unknown ``S``, on the line where ``S`` was introduced, is in
+        that branch's state (:meth:`_exact_state`) and closes with it as reference, whatever the
+        enclosures.
         """
         if not len(br):
             return br
@@ -1701,6 +1802,8 @@ class _Follower:
                            br.qcx.tolist(), br.qcy.tolist()))
         qss = br.qs.tolist()
         qhs = br.qh.tolist()
+        qns = br.qn.tolist()
+        Q, home = self._qv, self._sym_home
         for m in range(len(br)):
             key = (roots[m], bids[m], hidxs[m])
             lo, hi, hl, hh = s_lo[m], s_hi[m], h_lo[m], h_hi[m]
@@ -1709,11 +1812,18 @@ class _Follower:
             circle = circles[m]
             qs = qss[m]
             qh = qhs[m]
-            if recs is None:
-                seen[key] = [[lo, hi, hl, hh, node, circle, qs, qh]]
-                continue
             ref = -1
-            for rec in recs:
+            if hidxs[m] >= 0:
+                # back on the line of an unknown's home at exactly that unknown: the home's state
+                for f in (qs, qns[m]):
+                    if f >= 0:
+                        form = Q[f]
+                        if form[0] >= 0 and form[1] == 1 and form[2] == 0:
+                            h = home[form[0]]
+                            if h[0] == bids[m] and h[1] == hidxs[m]:
+                                ref = h[2]
+                                break
+            for rec in (recs or []) if ref < 0 else []:
                 # a node followed with an exact position (or centre) proves nothing about other positions
                 if (rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3] and (rec[6] < 0 or qs == rec[6])
                         and (rec[7] < 0 or qh == rec[7]) and _circle_within(circle, rec[5])):
@@ -1724,7 +1834,7 @@ class _Follower:
                 tree.refs.setdefault(roots[m], []).append((node, ref))
                 keep[m] = False
                 continue
-            recs.append([lo, hi, hl, hh, node, circle, qs, qh])
+            seen.setdefault(key, []).append([lo, hi, hl, hh, node, circle, qs, qh])
         return br.take(np.nonzero(keep)[0])
 
     def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
@@ -1773,7 +1883,7 @@ class _Follower:
                     code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads if exact else None)
                     circ = self._circles(cands, k, code, hidx, h_lo, h_hi, self._entry(SIDES[a], sub, exact),
                                          {f: getattr(sub, f) for f in _EXTRA_FIELDS})
-                    self._exact_state(cands, k, code, hidx, h_lo, h_hi, circ, SIDES[a], sub, heads)
+                    self._exact_state(cands, k, code, hidx, h_lo, h_hi, circ, SIDES[a], sub, heads, steps)
                     nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
             if len(br):

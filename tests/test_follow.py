@@ -157,7 +157,7 @@ def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.OBSTACLE
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNSAFE] * len(pts)
     # with the heading only as an enclosure, the two turns are an AND (which is true is unknown)
-    monkeypatch.setattr(_Follower, "_intern_heading", lambda self, q: -1)
+    monkeypatch.setattr(_Follower, "_intern_heading", lambda self, q, enclosure: -1)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 

@@ -1171,6 +1171,12 @@ class _Follower:
         self._qcn_i: dict[tuple, int] = {}
         self._hv: list[Fraction] = []  # exact headings of branches off the exact-heading lines (qh)
         self._hi: dict[Fraction, int] = {}
+        self._hv_enc: list[tuple[float, float]] = []  # their radian enclosures
+        # which exact-heading lines are on an axis (0, 90, 180, 270 degrees), per border and index
+        self._head_axis = np.zeros((self.L.nb, 2), dtype=bool)
+        for bid, hs in enumerate(self.L.heads):
+            for h, q in enumerate(hs):
+                self._head_axis[bid, h] = q % 90 == 0
 
     def _intern(self, form: tuple) -> int:
         return _interned(self._qv, self._qi, form)
@@ -1178,8 +1184,11 @@ class _Follower:
     def _intern_centre_offset(self, th: Fraction, form: tuple) -> int:
         return _interned(self._qcn, self._qcn_i, (th, form))
 
-    def _intern_heading(self, q: Fraction) -> int:
-        return _interned(self._hv, self._hi, q)
+    def _intern_heading(self, q: Fraction, enclosure: tuple[float, float]) -> int:
+        hit = _interned(self._hv, self._hi, q)
+        if hit == len(self._hv_enc):
+            self._hv_enc.append(enclosure)
+        return hit
 
     def _new_unknown(self, enclosure, bid: int, hidx: int, node: int) -> tuple:
         self._syms.append(enclosure)
@@ -1480,8 +1489,11 @@ class _Follower:
         n = len(br)
         if not len(cands) or not n:
             return
-        axis_row = np.zeros(n, dtype=bool)
-        if exact_heads is not None:
+        if exact_heads is None:
+            axis_row = np.zeros(n, dtype=bool)
+        elif (br.hidx >= 0).all():  # on the exact-heading lines: tabulated
+            axis_row = self._head_axis[br.bid, br.hidx]
+        else:  # exact headings off the lines (qh): few
             axis_row = np.array([q % 90 == 0 for q in exact_heads], dtype=bool)
         rel = (br.qs >= 0) | (br.qcx >= 0) | (br.qcy >= 0) | (br.qn >= 0) | (br.qcn >= 0) | axis_row
         if exact_heads is not None and steps >= _OFFSET_UNKNOWNS_AFTER:
@@ -1494,7 +1506,7 @@ class _Follower:
         d, r = T.d_exact, T.r_exact
         cands.s_lo, cands.s_hi = cands.s_lo.copy(), cands.s_hi.copy()
         vertical_entry = side in (Side.W, Side.E)
-        new_sym: dict[int, tuple] = {}
+        new_sym: dict = {}  # the unknowns introduced here, per row (and kind)
         for m in sel.tolist():
             row = int(cands.row[m])
             k = int(krow[row])
@@ -1594,17 +1606,22 @@ class _Follower:
                         nl, nh = max(h_lo[m], lo), min(h_hi[m], hi)
                         if nl <= nh:
                             h_lo[m], h_hi[m] = nl, nh
-                            circ["qh"][m] = self._intern_heading(hq)
+                            circ["qh"][m] = self._intern_heading(hq, (lo, hi))
                 elif kind == E.KIND_CS and cmd % 90 == 0 and _AXIS_OUT[exit_side] == cmd:
                     # completes at the command on an axis, then flies straight out along it
                     sn, cs = _AXIS_SINCOS[cmd]
                     s_out = lin([(1, cy)], sg * r * cs - o_free) if ex_vertical else lin([(1, cx)], -sg * r * sn - o_free)
             if s_out is not None:
-                lo, hi = self._enclosure(s_out)
-                nl, nh = max(cands.s_lo[m], lo), min(cands.s_hi[m], hi)
-                if nl <= nh:
-                    cands.s_lo[m], cands.s_hi[m] = nl, nh
-                    circ["qs"][m] = self._intern(s_out)
+                self._exit_position(m, cands, circ, s_out)
+
+    def _exit_position(self, m, cands, circ, s_out: tuple):
+        """Candidate ``m`` leaves at the exact position form ``s_out``: tighten its enclosure with it and
+        carry it, unless the two are disjoint."""
+        lo, hi = self._enclosure(s_out)
+        nl, nh = max(cands.s_lo[m], lo), min(cands.s_hi[m], hi)
+        if nl <= nh:
+            cands.s_lo[m], cands.s_hi[m] = nl, nh
+            circ["qs"][m] = self._intern(s_out)
 
     def _offset_step(self, m, row, cands, k, th, circ, hidx, br, new_sym, steps):
         """:meth:`_exact_state` for candidate ``m`` of a branch on the exact heading ``th`` (degrees,
@@ -1659,12 +1676,7 @@ class _Follower:
             i, j = T.cells[k]
             o_free = (j if phi in (0, 180) else i) * T.d_exact
             sign = 1 if phi in (0, 270) else -1
-            s_out = self._lin([(sign, n_out)], -o_free)
-            lo, hi = self._enclosure(s_out)
-            nl, nh = max(cands.s_lo[m], lo), min(cands.s_hi[m], hi)
-            if nl <= nh:
-                cands.s_lo[m], cands.s_hi[m] = nl, nh
-                circ["qs"][m] = self._intern(s_out)
+            self._exit_position(m, cands, circ, self._lin([(sign, n_out)], -o_free))
         else:
             circ["qn"][m] = self._intern(n_out)
 
@@ -1872,9 +1884,11 @@ class _Follower:
                         or_rows = L.head_or[sub.bid, sub.hidx]
                     elif kind == 2:
                         heads = [self._hv[int(q)] for q in sub.qh]
-                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads)
-                        both = (1 << E.TURN_L) | (1 << E.TURN_R)
-                        or_rows = np.array([E.exact_turn_mask(T, int(kk), q) == both for kk, q in zip(k, heads)], dtype=bool)
+                        enc = np.array([self._hv_enc[int(q)] for q in sub.qh], dtype=float).reshape(-1, 2)
+                        mask = np.array([E.exact_turn_mask(T, int(kk), q) for kk, q in zip(k, heads)], dtype=np.int64)
+                        cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, exact=heads,
+                                                    exact_info=(enc[:, 0], enc[:, 1], mask))
+                        or_rows = mask == (1 << E.TURN_L) | (1 << E.TURN_R)
                     else:
                         heads = None
                         cands = E.border_candidates(T, SIDES[a], k, sub.s_lo, sub.s_hi, sub.h_lo, sub.h_hi)

@@ -66,6 +66,11 @@ def test_circle_knowledge_must_cover_the_recorded_node():
     assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1), exact)
     assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, 8, -1), exact)
     assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, 7, 3), rec)  # more knowledge than the node: covered
+    # the same for the centre's offset on a heading's normal
+    offset = (1, 0.0, 1.0, 5.0, 6.0, -1, -1, 4)
+    assert _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1, 4), offset)
+    assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1, -1), offset)
+    assert not _circle_within((1, 0.2, 0.8, 5.1, 5.9, -1, -1, 5), offset)
 
 
 def test_cycle_leaf_inherits_unsafe_only_from_its_reference():

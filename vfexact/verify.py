@@ -1130,11 +1130,12 @@ def _interned(values: list, index: dict, key) -> int:
 def _circle_within(c, ref) -> bool:
     """Whether the circle knowledge ``c`` of a branch is at least that of a recorded node ``ref``:
     the node's subtree was followed with its centre enclosure (for its turn), so its verdict holds for
-    the configurations of its enclosure whose centre for that turn lies in it."""
+    the configurations of its enclosure whose centre for that turn lies in it, and only for those with
+    the same exact values (centre coordinates ``qcx``, ``qcy``, centre offset ``qcn``) where it had any."""
     if ref[0] < 0:
         return True
     return (c[0] == ref[0] and ref[1] <= c[1] and c[2] <= ref[2] and ref[3] <= c[3] and c[4] <= ref[4]
-            and (ref[5] < 0 or c[5] == ref[5]) and (ref[6] < 0 or c[6] == ref[6]))
+            and all(r < 0 or x == r for x, r in zip(c[5:], ref[5:])))
 
 
 class _Follower:
@@ -1811,7 +1812,7 @@ class _Follower:
         s_lo, s_hi = br.s_lo.tolist(), br.s_hi.tolist()
         h_lo, h_hi = np.where(exact, 0.0, br.h_lo).tolist(), np.where(exact, 0.0, br.h_hi).tolist()
         circles = list(zip(br.g.tolist(), br.cx_lo.tolist(), br.cx_hi.tolist(), br.cy_lo.tolist(), br.cy_hi.tolist(),
-                           br.qcx.tolist(), br.qcy.tolist()))
+                           br.qcx.tolist(), br.qcy.tolist(), br.qcn.tolist()))
         qss = br.qs.tolist()
         qhs = br.qh.tolist()
         qns = br.qn.tolist()
@@ -1836,9 +1837,11 @@ class _Follower:
                                 ref = h[2]
                                 break
             for rec in (recs or []) if ref < 0 else []:
-                # a node followed with an exact position (or centre) proves nothing about other positions
+                # a node followed with an exact value (position, heading, line offset, centre) proves
+                # nothing about configurations without that value
                 if (rec[0] <= lo and hi <= rec[1] and rec[2] <= hl and hh <= rec[3] and (rec[6] < 0 or qs == rec[6])
-                        and (rec[7] < 0 or qh == rec[7]) and _circle_within(circle, rec[5])):
+                        and (rec[7] < 0 or qh == rec[7]) and (rec[8] < 0 or qns[m] == rec[8])
+                        and _circle_within(circle, rec[5])):
                     ref = rec[4]
                     break
             if ref >= 0:
@@ -1846,7 +1849,7 @@ class _Follower:
                 tree.refs.setdefault(roots[m], []).append((node, ref))
                 keep[m] = False
                 continue
-            seen.setdefault(key, []).append([lo, hi, hl, hh, node, circle, qs, qh])
+            seen.setdefault(key, []).append([lo, hi, hl, hh, node, circle, qs, qh, qns[m]])
         return br.take(np.nonzero(keep)[0])
 
     def follow(self, tree: _Tree, br: _Branches, max_crossings: int):

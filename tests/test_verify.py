@@ -140,6 +140,20 @@ def test_report_is_deterministic(tmp_path):
     assert len(doc["scenario"]["file_sha256"]) == 64
 
 
+def test_report_without_samples(tmp_path):
+    """``samples_per_cell = 0``: no estimate of the unsafe fraction (null in the report, n/a in the page);
+    the verdicts and witnesses do not need the samples."""
+    sc = load_scenario("examples/corridor.json")
+    res = verify(sc, VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=0))
+    res.to_json(tmp_path / "r.json")
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert {c["status"] for c in doc["cells"]} == {"unsafe"}
+    assert all(c["unsafe_fraction"] == {"estimate": None, "lower": 0.0, "upper": 1.0} for c in doc["cells"])
+    assert main(["verify", "examples/corridor.json", "--out", str(tmp_path / "out"), "--samples", "0", "--quiet",
+                 "--mc-samples", "0"]) == 0
+    assert "n/a" in (tmp_path / "out" / "report.html").read_text()
+
+
 def test_settings_and_inputs_are_checked():
     with pytest.raises(InputError):
         VerifySettings(s_boxes=0)

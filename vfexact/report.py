@@ -105,7 +105,9 @@ def _g(v: float, digits: int = 4) -> str:
     return f"{f:.{digits}g}" if math.isfinite(f) else "n/a"
 
 
-def _pct(v: float) -> str:
+def _pct(v: float | None) -> str:
+    if v is None:
+        return "n/a"
     f = float(v)
     return f"{100 * f:.2f} %" if math.isfinite(f) else "n/a"
 

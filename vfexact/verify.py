@@ -54,8 +54,10 @@ after crossing, until it reaches the obstacle (unsafe), a goal or the exit
 vertex) that the enclosures cannot decide, are "undecided".  A cell is
 *unsafe* when it has a witness: a configuration in it that ``classify``
 proves unsafe, re-checked by the 50-digit reference simulator; *safe* when
-``O`` is empty on every directed border leading out of it and it does not
-touch the obstacle; otherwise *undecided* (never reported safe).
+it does not touch the obstacle and ``O`` is empty on every directed border
+leading out of it, or every outer box and segment there is proved safe by
+following it as a set (the box proof, :func:`_box_proofs`); otherwise
+*undecided* (never reported safe).
 """
 
 from __future__ import annotations
@@ -537,6 +539,16 @@ def _pool_classify(points, max_crossings: int):
     return _Follower(_FORKED["prop"]).classify(points, max_crossings)
 
 
+def _classify_set_rows(F: "_Follower", rows: np.ndarray, max_crossings: int) -> np.ndarray:
+    """:meth:`_Follower.classify_sets` of rows ``(bid, s_lo, s_hi, h_lo, h_hi, hidx)``."""
+    return F.classify_sets(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4],
+                           rows[:, 5].astype(np.int64), max_crossings)
+
+
+def _pool_classify_sets(rows, max_crossings: int):
+    return _classify_set_rows(_Follower(_FORKED["prop"]), rows, max_crossings)
+
+
 class _Propagator:
     def __init__(self, L: _Layout, progress: Callable | None = None):
         self.L = L
@@ -545,6 +557,9 @@ class _Propagator:
         self.S1o = np.zeros((L.nb, 2, st.line_boxes), dtype=bool)
         self.S2i = np.zeros_like(self.S2o)
         self.S1i = np.zeros_like(self.S1o)
+        # cells proved safe by the box proof (:func:`_box_proofs`), set once it is complete: every
+        # configuration in them is safe, so the follower stops there (the proofs never use it)
+        self.proved = np.zeros(L.nc, dtype=bool)
         # summed-area tables of the sets (2-D) and prefix sums along the lines (1-D), kept up to date
         # by _store: the box count of any exit range is then four (two) lookups
         self.sums = {
@@ -1301,6 +1316,7 @@ class _Follower:
             i1 = P.S1i[br.bid, h, l0] & P.S1i[br.bid, h, l1]
             safe |= sm & ~o1
             unsafe |= sm & i1 & ~safe
+        safe |= P.proved[br.bid // 4]  # into a cell whose every configuration is proved safe
         unsafe &= ~safe  # cannot both hold (I ⊆ O); keep the proof of safety if enclosures overlap
         return safe, unsafe
 
@@ -1928,6 +1944,37 @@ class _Follower:
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
+    def classify_sets(self, bids, s_lo, s_hi, h_lo, h_hi, hidx, max_crossings: int) -> np.ndarray:
+        """Verdict codes of sets of border configurations: on directed border ``bids[m]``, the box
+        ``[s_lo, s_hi] x [h_lo, h_hi]`` (radians, in the side's heading range) of headings off the
+        border's exact-heading lines where ``hidx[m] < 0``, else the segment ``[s_lo, s_hi]`` of the
+        line ``heads[bid][hidx]``.
+
+        "safe" means every configuration of the set is safe: the follower steps enclosures, each
+        candidate enclosing the continuation of every configuration of its branch's enclosure, and
+        the exact values it carries are identities that hold for each configuration of a branch (its
+        unknowns are the configuration's own position on a line), so the argument of
+        :meth:`_cycles` holds configuration by configuration.  A set on a border whose cell behind
+        is the obstacle or the geofence, or that reaches an end of the border at a vertex of one,
+        touches it at time 0: "unsafe".  Only "safe" is used (by :func:`verify`)."""
+        L = self.L
+        n = len(bids)
+        tree = _Tree(n)
+        bids = np.asarray(bids, dtype=np.int64)
+        s_lo, s_hi = np.asarray(s_lo, dtype=float), np.asarray(s_hi, dtype=float)
+        hidx = np.asarray(hidx, dtype=np.int64)
+        k, a = bids // 4, bids % 4
+        touch = ((L.target[k, a] == T_UNSAFE) | (L.vertex[k, a, 0] & (s_lo <= 0))
+                 | (L.vertex[k, a, 1] & (s_hi >= L.T.d_float)))
+        for r in np.nonzero(touch)[0].tolist():
+            tree.value[r] = _UNSAFE
+        go = np.nonzero(~touch)[0]
+        num = hidx[go] < 0
+        br = _Branches(go, bids[go], s_lo[go], s_hi[go], np.where(num, np.asarray(h_lo, dtype=float)[go], np.nan),
+                       np.where(num, np.asarray(h_hi, dtype=float)[go], np.nan), hidx[go], **_no_circles(len(go)))
+        self.follow(tree, br, max_crossings)
+        return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
+
     def classify(self, points: np.ndarray, max_crossings: int) -> np.ndarray:
         T, sc = self.L.T, self.L.sc
         pts = _checked_points(points)
@@ -1985,8 +2032,9 @@ class _Follower:
             if abs(comp) < 1e-12:
                 tree.value[r] = _UNDECIDED  # along the grid line: measure zero
                 continue
-            if not (0 <= into[0] < sc.nx and 0 <= into[1] < sc.ny) or sc.kind(*into) is CellKind.GOAL:
-                tree.value[r] = _SAFE  # leaves the analysed area under "exit", or arrives
+            if (not (0 <= into[0] < sc.nx and 0 <= into[1] < sc.ny) or sc.kind(*into) is CellKind.GOAL
+                    or self.P.proved[T.index[into]]):
+                tree.value[r] = _SAFE  # leaves the analysed area under "exit", arrives, or into a proved cell
                 continue
             lo, _ = HEADING_RANGE_DEG[side]
             base = lo * math.pi / 180
@@ -2017,6 +2065,12 @@ class _Follower:
             ths = np.concatenate([ths, pts[f_rows, 2]])
             order = np.argsort(rows, kind="stable")
             rows, k, xs, ys, ths = rows[order], k[order], xs[order], ys[order], ths[order]
+        in_proved = self.P.proved[k] if len(rows) else np.zeros(0, dtype=bool)
+        if in_proved.any():  # inside a cell whose every configuration is proved safe
+            for r in rows[in_proved].tolist():
+                tree.value[r] = _SAFE
+            keep = ~in_proved
+            rows, k, xs, ys, ths = rows[keep], k[keep], xs[keep], ys[keep], ths[keep]
         if len(rows):
             cands, und = E.interior_candidates(T, k, xs[:, 0], ys[:, 0], ths, xs[:, 1], ys[:, 1])
             for r in rows[und]:
@@ -2213,7 +2267,8 @@ class VerifyResult:
             est, lo, hi = rep.unsafe_fraction
             cells.append({
                 "i": i, "j": j, "status": rep.status, "reason": rep.reason,
-                "unsafe_fraction": {"estimate": est, "lower": lo, "upper": hi},
+                # no samples (samples_per_cell = 0): no estimate, null in the report
+                "unsafe_fraction": {"estimate": est if math.isfinite(est) else None, "lower": lo, "upper": hi},
                 "samples": rep.samples,
                 "witness": rep.witness.to_dict() if rep.witness is not None else None,
             })
@@ -2443,6 +2498,110 @@ def _interleaved(P: _Propagator, items, workers: int, min_chunk: int, here: Call
     return out
 
 
+#: the box proof of a cell (:func:`_box_proofs`): cells with at most BOX_PROOF_CELL_SETS outer boxes
+#: and segments on the borders out of them are tried; each box is followed as its parts after
+#: BOX_PROOF_FIRST levels of subdivision (a box into 2 x 2, a segment into 2 per level), a part left
+#: undecided is split again, down to BOX_PROOF_DEPTH levels; each set for at most BOX_PROOF_CROSSINGS
+#: crossings (a set that closes a loop does so within a few laps)
+BOX_PROOF_CELL_SETS = 64
+BOX_PROOF_FIRST = 2
+BOX_PROOF_DEPTH = 4
+BOX_PROOF_CROSSINGS = 32
+_MIN_CHUNK_SETS = 256
+
+
+def _border_sets_out(L: _Layout, P: _Propagator, k: int) -> np.ndarray:
+    """The outer boxes and segments on the directed borders out of cell ``k``, as rows
+    ``(bid, s_lo, s_hi, h_lo, h_hi, hidx)`` (``h_*`` NaN on a segment, ``hidx`` -1 on a box)."""
+    se, le = L.s_edges, L.line_edges
+    rows = []
+    for a in range(4):
+        tb = int(L.target_bid[k, a])
+        if tb < 0:
+            continue
+        he = L.h_edges[SIDES[tb % 4]]
+        u, v = np.nonzero(P.S2o[tb])
+        if len(u):
+            rows.append(np.column_stack([np.full(len(u), tb), se[u], se[u + 1], he[v], he[v + 1], np.full(len(u), -1)]))
+        h, seg = np.nonzero(P.S1o[tb])
+        if len(h):
+            nan = np.full(len(h), np.nan)
+            rows.append(np.column_stack([np.full(len(h), tb), le[seg], le[seg + 1], nan, nan, h]))
+    return np.concatenate(rows).astype(float) if rows else np.zeros((0, 6))
+
+
+def _split_sets(rows: np.ndarray) -> np.ndarray:
+    """Every box of ``rows`` as its 2 x 2 sub-boxes, every segment as its two halves (shared float
+    midpoints: the parts cover the whole)."""
+    out = []
+    for r in rows:
+        bid, s0, s1, h0, h1, h = r
+        sm = (s0 + s1) / 2
+        if h >= 0:
+            out += [(bid, s0, sm, h0, h1, h), (bid, sm, s1, h0, h1, h)]
+        else:
+            hm = (h0 + h1) / 2
+            out += [(bid, a, b, c, e, h) for a, b in ((s0, sm), (sm, s1)) for c, e in ((h0, hm), (hm, h1))]
+    return np.asarray(out, dtype=float).reshape(-1, 6)
+
+
+def _box_proofs(L: _Layout, P: _Propagator, F: "_Follower", cells: list[int], max_crossings: int, workers: int,
+                progress: Callable | None = None) -> tuple[set[int], dict]:
+    """The cells of ``cells`` proved safe by following, as sets, every outer box and segment on every
+    border out of them (:meth:`_Follower.classify_sets`), subdivided (:data:`BOX_PROOF_DEPTH`).
+
+    Why a proved cell is safe: it does not touch the obstacle, and every configuration in it either
+    stays in it, leaves into a goal or off the map under "exit", or crosses a border out of it at a
+    configuration that lies in no outer box (safe: the outer set encloses ``B_b``) or in a set proved
+    safe.  Where this succeeds, the outer set was larger than ``B_b`` by its halo: boxes of the grid
+    that only touch ``B_b``'s boundary, or whose images were rounded outward into it.  Cells with an
+    inner box on such a border (part of ``B_b`` there is proved) are not tried.
+    """
+    crossings = min(max_crossings, BOX_PROOF_CROSSINGS)
+    todo = {}
+    for k in cells:
+        if L.touches[k]:
+            continue
+        tbs = [int(b) for b in L.target_bid[k] if b >= 0]
+        if any(P.S2i[b].any() or P.S1i[b].any() for b in tbs):
+            continue
+        rows = _border_sets_out(L, P, k)
+        if len(rows) > BOX_PROOF_CELL_SETS:
+            continue
+        for _ in range(BOX_PROOF_FIRST):
+            rows = _split_sets(rows)
+        todo[k] = rows
+    tried = len(todo)
+    proved: set[int] = set()
+    followed = 0
+    for level in range(BOX_PROOF_FIRST, BOX_PROOF_DEPTH + 1):
+        proved |= {k for k in todo if not len(todo[k])}
+        live = [k for k in todo if len(todo[k])]
+        if not live:
+            break
+        rows = np.concatenate([todo[k] for k in live])
+        owner = np.concatenate([np.full(len(todo[k]), k) for k in live])
+        if progress:
+            progress(f"prove cells (level {level})", 0, len(rows))
+        codes = np.asarray(_interleaved(P, rows, workers, _MIN_CHUNK_SETS, lambda r: _classify_set_rows(F, r, crossings),
+                                        functools.partial(_pool_classify_sets, max_crossings=crossings)), dtype=np.int64)
+        followed += len(rows)
+        if progress:
+            progress(f"prove cells (level {level})", len(rows), len(rows))
+        nxt = {}
+        for k in live:
+            sel = owner == k
+            left = codes[sel] != _SAFE
+            if (codes[sel] == _UNSAFE).any() or level == BOX_PROOF_DEPTH or 2 * left.sum() > len(left):
+                # a set proved unsafe, no level left, or most parts still open (finer parts rarely
+                # help then: the sets meet B_b, or a measure-zero event): the cell stays undecided
+                continue
+            nxt[k] = _split_sets(rows[sel][left])
+        todo = nxt
+    proved |= {k for k in todo if not len(todo[k])}
+    return proved, {"box_proof_cells": tried, "box_proof_proved": len(proved), "box_proof_sets": followed}
+
+
 def _classify_parallel(P: _Propagator, F: "_Follower", pts: np.ndarray, max_crossings: int, workers: int) -> np.ndarray:
     """``F.classify(pts)``, split over ``workers`` forked processes when there are enough points."""
     if not len(pts):
@@ -2609,6 +2768,13 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         ep = np.concatenate(extra)
         ec = np.concatenate(ecell)
         take_interior(ep, ec, F.classify(ep, st.max_crossings))
+    # stage 4: the cells still without a witness, proved safe by following their exits' outer boxes
+    need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses and int(k) not in unconfirmed]
+    proved, box_stats = _box_proofs(L, P, F, need, st.max_crossings, n_workers, progress) if need else (set(), {})
+    if proved:
+        P.proved[sorted(proved)] = True
+        # the samples in a proved cell are safe (their paths start inside it)
+        codes[np.isin(pcell, sorted(proved)) & (codes == _UNDECIDED)] = _SAFE
     cells: dict[tuple[int, int], CellReport] = {}
     for k, (i, j) in enumerate(T.cells):
         if not maybe[k]:
@@ -2618,6 +2784,11 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         sel = pcell == k
         cu = int((codes[sel] == _UNSAFE).sum())
         cd = int((codes[sel] == _UNDECIDED).sum())
+        if k in proved:
+            cells[(i, j)] = CellReport((i, j), "safe", "every outer box on the borders leading out of the cell is "
+                                       "proved safe by following it as a set", (0.0, 0.0, 0.0),
+                                       {"n": ns, "unsafe": cu, "undecided": cd})
+            continue
         lo = clopper_pearson(cu, ns, st.confidence)[0]
         hi = clopper_pearson(cu + cd, ns, st.confidence)[1]
         frac = (cu / ns if ns else float("nan"), lo, hi)
@@ -2640,6 +2811,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         "segments_outer": int(P.S1o.sum()), "segments_inner": int(P.S1i.sum()),
         "samples_classified": int(len(pts)), "samples_undecided": int((codes == _UNDECIDED).sum()),
         "witness_candidates": int(len(wpts)), "witness_rechecks_failed": n_confirm_fail,
+        "box_proof_cells": 0, "box_proof_proved": 0, "box_proof_sets": 0, **box_stats,
         "scenario_sha256": _sha256_scenario(scenario),
     })
     res = VerifyResult(scenario, st, L, P, cells, stats, inductive)

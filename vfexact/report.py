@@ -232,8 +232,9 @@ def _guarantee_section(result, mc) -> str:
 <h3 id="guarantees">What is guaranteed</h3>
 <ul class="tight">
 <li><span class="verdict safe">safe</span> is <b>proved</b>: no configuration (x, y, θ) in the cell reaches
-the obstacle. The cell touches no obstacle and the certified outer enclosure of the backward reachable tube is
-empty on every directed border leading out of it.</li>
+the obstacle. The cell touches no obstacle, and on every directed border leading out of it the certified outer
+enclosure of the backward reachable tube is empty, or each of its boxes was followed as a set of configurations
+and proved safe (the box proof; its cells say so in their reason).</li>
 <li><span class="verdict unsafe">unsafe</span> is <b>proved</b> with a <b>witness</b>: a configuration in the
 cell that the certified follower proves reaches the obstacle, and that the independent reference simulator
 confirms at 50 significant digits. Each witness is listed below.</li>

@@ -187,3 +187,27 @@ def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
     # without unknowns for the line offsets the enclosures grow each lap and never close
     monkeypatch.setattr(verify_module, "_OFFSET_UNKNOWNS_AFTER", 10**9)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+
+
+def test_flight_along_a_line_through_a_vertex_is_never_safe():
+    """A turn from an exact 120° ends exactly on its cell's north line with the command (0°) along it;
+    the flight along the line reaches a vertex, where both cells ahead are explored (docs/model-decisions.md,
+    4): only the diagonal one leads on, along the next line, to an obstacle vertex.  The 50-digit simulator
+    reaches the obstacle; the follower, which continues a corner exit into the side's neighbour only,
+    must not call the configuration safe (it answers "undecided")."""
+    from vfexact.scenario import loads_scenario
+
+    sc = loads_scenario(json.dumps({
+        "vfexact": 1, "name": "line-through-vertex", "cell_size": 3, "turn_radius": 2, "tie": "left",
+        "outside": "exit", "rows": [[90, 0, "#"], [0, 270, 270], [120, 270, 270]],
+    }))
+    sim = simulate(sc, 1, 3, theta_deg=120, digits=50)
+    assert sim.outcome is Outcome.OBSTACLE and "along_line" in sim.events and "vertex" in sim.events
+    res = verify(sc, VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=16))
+    L = res._L
+    bid = 4 * L.T.index[(0, 1)] + 1  # the south border of cell (0, 1)
+    assert verify_module.SIDES[bid % 4].value == "S"
+    h = L.heads[bid].index(Fraction(120))
+    code = _Follower(res._P).classify_border([bid], [1.0], [0.0], [h], 400)[0]
+    assert code != _SAFE
+    assert res.cell_status(0, 1) != "safe"

@@ -4,15 +4,19 @@ Each size runs in its own process.  Peak resident memory is read from ``getrusag
 process, and of the largest worker process (the workers run beside the main one, so the machine's
 peak is at most main + workers x worker).
 
-Usage: ``python benchmarks/bench_verify.py [--workers 1,2] [SIZE ...]`` (default sizes 10 20 30 50 80,
-default workers: verify's own choice).  With several worker counts, each size runs once per count,
-one after the other, and the table gives the time ratio to the first count.
+Usage: ``python benchmarks/bench_verify.py [--workers 1,2] [--baseline DIR] [SIZE ...]`` (default sizes
+10 20 30 50 80, default workers: verify's own choice).  With several worker counts, each size runs once
+per count, one after the other, and the table gives the time ratio to the first count.  With
+``--baseline DIR`` (a source tree holding another ``vfexact``, e.g. ``git worktree add DIR REV``),
+each run is preceded by the same run of that tree, and the ratio is to it: side by side, so that the
+machine's load affects both alike.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 
@@ -39,20 +43,26 @@ def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("sizes", nargs="*", type=int, default=[10, 20, 30, 50, 80])
     ap.add_argument("--workers", default="auto", help="comma-separated worker counts, or 'auto' (default)")
+    ap.add_argument("--baseline", metavar="DIR", help="a source tree whose vfexact runs first, for the ratio")
     a = ap.parse_args(argv)
     counts = a.workers.split(",")
-    print(f"{'size':>7} {'free':>6} {'workers':>7} {'time s':>8} {'ratio':>6} {'prop s':>8} {'main MiB':>9} "
+    print(f"{'size':>7} {'free':>6} {'workers':>7} {'code':>8} {'time s':>8} {'ratio':>6} {'prop s':>8} {'main MiB':>9} "
           f"{'worker MiB':>10} {'unsafe':>7} {'safe':>6} {'undec':>6}", flush=True)
+    trees = ([("baseline", os.path.abspath(a.baseline))] if a.baseline else []) + [("this", None)]
     for n in a.sizes:
         first = None
         for w in counts:
-            out = subprocess.run([sys.executable, "-c", CHILD, str(n), w], capture_output=True, text=True, check=True).stdout
-            r = json.loads(out.strip().splitlines()[-1])
-            first = first or r["seconds"]
-            print(f"{n:>3}x{n:<3} {r['free']:>6} {w:>7} {r['seconds']:>8.1f} {r['seconds'] / first:>6.2f} "
-                  f"{r['propagation_s']:>8.1f} {r['peak_mib']:>9.0f} {r['worker_peak_mib']:>10.0f} "
-                  f"{r['unsafe']:>7} {r['safe']:>6} {r['undecided']:>6}", flush=True)
-
+            for label, tree in trees:
+                env = dict(os.environ)
+                if tree:
+                    env["PYTHONPATH"] = tree + os.pathsep + env.get("PYTHONPATH", "")
+                out = subprocess.run([sys.executable, "-c", CHILD, str(n), w], capture_output=True, text=True,
+                                     check=True, env=env).stdout
+                r = json.loads(out.strip().splitlines()[-1])
+                first = first or r["seconds"]
+                print(f"{n:>3}x{n:<3} {r['free']:>6} {w:>7} {label:>8} {r['seconds']:>8.1f} {r['seconds'] / first:>6.2f} "
+                      f"{r['propagation_s']:>8.1f} {r['peak_mib']:>9.0f} {r['worker_peak_mib']:>10.0f} "
+                      f"{r['unsafe']:>7} {r['safe']:>6} {r['undecided']:>6}", flush=True)
 
 if __name__ == "__main__":
     main(sys.argv[1:])

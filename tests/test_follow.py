@@ -27,7 +27,8 @@ import pytest
 import vfexact.verify as verify_module
 from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
-from vfexact.verify import (VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
+from vfexact.geometry import Side
+from vfexact.verify import (SIDE_INDEX, VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
                             _UNDECIDED, verify)
 
 DATA = json.loads((Path(__file__).parent / "data" / "follow_points.json").read_text())
@@ -187,6 +188,57 @@ def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
     # without unknowns for the line offsets the enclosures grow each lap and never close
     monkeypatch.setattr(verify_module, "_OFFSET_UNKNOWNS_AFTER", 10**9)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+
+
+# Three by two cells of the same field (north row first): a figure of eight round the grid point (5, 2.5).
+# The left-turning circle of radius r centred at (x_c, 2.5), x_c = 5 + r sin 39.5 deg, runs through cells
+# (1, 0), (2, 0), (2, 1), (1, 1).  Its turn in (2, 1) ends exactly on x = 5 at the command 219.5 deg
+# (the point at heading 219.5 is x_c - r sin 39.5), and its turn in (1, 1) ends exactly on y = 2.5 at
+# 270 deg, the tie of (1, 0)'s command 90 deg, which under "left" turns left again: a limit cycle,
+# and every circle centred on y = 2.5 a little left of x_c repeats exactly as well.  A centre at
+# x_c + e (e > 0) flies straight for e / cos 39.5 deg after the turn in (2, 1), which moves the centre
+# to (x_c, 2.5 - e tan 39.5 deg); the turn in (1, 1) then crosses y = 2.5 before completing, (1, 0)
+# turns right (the shorter way), and the right-hand lobe through (0, 0) and (0, 1) completes its turn
+# at 270 deg and comes back to y = 2.5 at x* + 2 (r - sqrt(r^2 - (e tan 39.5 deg)^2)), about
+# x* + 0.57 e^2, x* = x_c - r: lap after lap the offset shrinks quadratically and never reaches 0, so
+# no lap repeats exactly, and once it is below the enclosures' width a box holds both the limit
+# (ending exactly on the borders) and the lobe (crossing them first).
+_EIGHT = [[0, 270, Fraction(439, 2)], [0, 90, 135]]
+_EIGHT_LOOPS = [
+    (5.992046182223505, 1.6062944618307584, 0.11015971430913352),
+    (0.10902210272859952, 3.203803868144429, -1.429035719941507),
+    (2.3795838020753677, 2.9496082495581715, 1.0564204176290621),
+    (5.0429011380845905, 3.4317539596554396, -2.3533877676524737),
+]
+
+
+def test_loops_converging_to_a_coincidence_are_proved_safe():
+    """Configurations that converge to the limit cycle of ``_EIGHT`` (the 50-digit simulator reports
+    loops), and the segments of the 270 deg line on y = 2.5 round x*, followed as sets: all safe.
+    What decides them: a turn still turning at an exit has a heading that still needs the turn, its
+    completion is inside the cell, and a circle cannot cross a side before it reaches the side's
+    outward normal unless its centre lies beyond the side, so the lobe's centres are cut to y <= 2.5
+    and, mirrored at the reversal, to y >= 2.5 on the right-hand lobe, which then cannot cross
+    y = 2.5 before completing (docs/verifier.md, "Verdicts")."""
+    import math
+
+    sc = Scenario.from_rows(_EIGHT, cell_size=Fraction(5, 2), turn_radius=Fraction(6, 5), tie="left",
+                            outside="obstacle")
+    pts = np.array(_EIGHT_LOOPS)
+    for p in pts:
+        assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
+    F = _follower_without_sets(sc)
+    assert F.classify(pts, 400).tolist() == [_SAFE] * len(pts)
+    # the segment [x* - w, x* + w] of the exact heading 270 deg into (1, 0) across its north side
+    L = F.L
+    bid = 4 * L.T.index[(1, 0)] + SIDE_INDEX[Side.N]
+    h = L.heads[bid].index(Fraction(270))
+    s_star = 2.5 + 1.2 * math.sin(math.radians(39.5)) - 1.2  # x* - 2.5, along the border
+    for w in (1e-9, 1e-6, 1e-3, 1e-2):
+        got = F.classify_sets([bid], [s_star - w], [s_star + w], [np.nan], [np.nan], [h], 64)
+        assert got.tolist() == [_SAFE], w
+        for x in (s_star - w, s_star, s_star + w):
+            assert simulate(sc, 2.5 + x, 2.5, theta_deg=270, digits=50).outcome is Outcome.LOOP
 
 
 def test_flight_along_a_line_through_a_vertex_is_never_safe():

@@ -89,16 +89,7 @@ def test_random_scenarios_deep(seed):
     kinds = ("smooth", "planner_like", "adversarial")
     sc = random_scenario(np.random.default_rng(2000 + seed), min_size=6, max_size=12, kinds=(kinds[seed % 3],))
     _, n_und, n = _check_scenario(sc, 20_000, seed, VerifySettings(samples_per_cell=64), recheck=200)
-    # The target, fewer than 0.01% undecided, holds on 29 of the 30 scenarios (all with none).  It is
-    # NOT met on one adversarial field, seed 29 (r = 1.2, d = 2.5), measured at 165 of 20,000: loops
-    # that converge to a turn ending exactly on a border without reaching it, so the enclosures keep
-    # straddling the coincidence (docs/verifier.md, "Limits"); there the bound only guards against a
-    # regression beyond the measured count.
-    known = {29: 0.01}
-    if seed in known:
-        assert n_und <= known[seed] * n, f"{n_und} undecided of {n}"
-    else:
-        assert n_und * 10_000 < n, f"{n_und} undecided of {n}"
+    assert n_und * 10_000 < n, f"{n_und} undecided of {n}"
 
 
 def test_safe_cells_are_safe_under_monte_carlo():

@@ -119,6 +119,10 @@ class CellTable:
             ok[k, SIDE_INDEX[Side.E]] = cos_sign > 0
             ok[k, SIDE_INDEX[Side.W]] = cos_sign < 0
         self.ray_ok = ok
+        # the exact signs of the command's (cos, sin) per cell: a straight flight moves that way
+        self.ray_sign = np.array([[0 if q in (90, 270) else (1 if (q < 90 or q > 270) else -1),
+                                   0 if q in (0, 180) else (1 if q < 180 else -1)] for q in self.theta_c],
+                                 dtype=np.int64).reshape(-1, 2)
         # the command and the tie heading on each entry side (degrees, exact) and their enclosures
         self.cmd_on_side: dict[Side, list[Fraction]] = {}
         self.tie_on_side: dict[Side, list[Fraction]] = {}
@@ -235,6 +239,34 @@ def _take(x, idx):
 
 
 # -- batched versions of CellMap's decisions -----------------------------------------
+
+
+def turn_headings(T: CellTable, side: Side, k, turn: int, h_lo, h_hi):
+    """The headings of boxes ``[h_lo, h_hi]`` (radians, ``side``'s representation) that turn ``turn``
+    (``TURN_L`` or ``TURN_R``, or an array of them) in cells ``k``: ``(lo, hi, ok)``, the box cut to the closure of the
+    turn's domain (left: a heading error in ``(0, pi)``, right: in ``(-pi, 0)``; the tie at ``pi`` is
+    in both closures), rounded outward; ``ok`` is False where nothing is left.  A turn's candidates
+    then come from the configurations that can take it, not from the whole box."""
+    ops = T.ops
+    h_lo, h_hi = np.asarray(h_lo, dtype=float), np.asarray(h_hi, dtype=float)
+    n = len(h_lo)
+    c_lo, c_hi = (np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in ops.bounds(_take(T.cmd_rad[side], k)))
+    pi_lo, pi_hi = (float(v) for v in ops.bounds(ops.pi))
+    down, up = (lambda v: np.nextafter(v, -np.inf)), (lambda v: np.nextafter(v, np.inf))
+    left = np.broadcast_to(np.asarray(turn) == TURN_L, (n,))
+    lo = np.full(n, np.inf)
+    hi = np.full(n, -np.inf)
+    for w in (-1, 0, 1):  # the domain repeats every whole turn; these copies cover the side's range
+        turns_lo = 2 * w * (pi_lo if w > 0 else pi_hi)  # 2 pi w rounded down (exact: a power of 2 times)
+        turns_hi = 2 * w * (pi_hi if w > 0 else pi_lo)  # and up
+        # left: (c - pi, c); right: (c, c + pi)
+        a = np.where(left, down(down(c_lo - pi_hi) + turns_lo), down(c_lo + turns_lo))
+        b = np.where(left, up(c_hi + turns_hi), up(up(c_hi + pi_hi) + turns_hi))
+        p_lo, p_hi = np.maximum(h_lo, a), np.minimum(h_hi, b)
+        hit = p_lo <= p_hi
+        lo = np.where(hit, np.minimum(lo, p_lo), lo)
+        hi = np.where(hit, np.maximum(hi, p_hi), hi)
+    return lo, hi, lo <= hi
 
 
 def _turn_conditions(T: CellTable, side: Side, k, th):
@@ -640,16 +672,49 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, key
 
 
 def _after_turn(T: CellTable, rows, code, k, x, y, base) -> list[Candidates]:
-    """CS candidates of rows whose turn completed at ``(x, y)``: the straight part with the cell's command."""
+    """CS candidates of rows whose turn completed at ``(x, y)``: the straight part with the cell's command.
+
+    A turn that completes does so in the closed cell, so the enclosure of its end is cut to the cell
+    first (rows where nothing is left cannot complete).  The exit lies ahead of the end along the
+    command: its position is cut to the half-line, ``>=`` the end's lower bound along the border where
+    the flight moves up it, ``<=`` the upper bound where it moves down (both where it moves across).
+    Without the cuts a box that straddles the line where the turn completes exactly on a border gives
+    exit positions of ends outside the cell, which no configuration reaches."""
     out = []
+    ops = T.ops
+    x_lo, x_hi = (np.asarray(v, dtype=float) for v in ops.bounds(x))
+    y_lo, y_hi = (np.asarray(v, dtype=float) for v in ops.bounds(y))
+    d_hi = float(ops.bounds(T.d)[1])
+    x_lo, x_hi = np.maximum(x_lo, 0.0), np.minimum(x_hi, d_hi)
+    y_lo, y_hi = np.maximum(y_lo, 0.0), np.minimum(y_hi, d_hi)
+    inside = (x_lo <= x_hi) & (y_lo <= y_hi)
+    if not inside.all():
+        keep = np.nonzero(inside)[0]
+        rows, k, base = rows[keep], k[keep], base[keep]
+        x_lo, x_hi, y_lo, y_hi = x_lo[keep], x_hi[keep], y_lo[keep], y_hi[keep]
+        if not len(rows):
+            return out
+    x, y = ops.interval(x_lo, x_hi), ops.interval(y_lo, y_hi)
     rfirst, rays = _ray_first(T, k, x, y)
+    sign = T.ray_sign[k]
     for b, rc in rfirst.items():
         m2 = rc.maybe
         if not m2.any():
             continue
         i2 = np.nonzero(m2)[0]
         s1 = rays.exit(b, i2)
-        out.append(_make(rows[i2], code, KIND_CS, b, base[i2] & rc.yes[i2], s1))
+        lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (len(i2),)).copy() for v in ops.bounds(s1))
+        # the coordinate along the exit border and the direction the flight moves along it
+        along_y = SIDES[b] in (Side.W, Side.E)
+        e_lo, e_hi = (y_lo[i2], y_hi[i2]) if along_y else (x_lo[i2], x_hi[i2])
+        sg = sign[i2, 1] if along_y else sign[i2, 0]
+        lo = np.where(sg >= 0, np.maximum(lo, e_lo), lo)
+        hi = np.where(sg <= 0, np.minimum(hi, e_hi), hi)
+        ok = lo <= hi
+        if not ok.any():
+            continue
+        i3 = np.nonzero(ok)[0]
+        out.append(_make(rows[i2][i3], code, KIND_CS, b, (base[i2] & rc.yes[i2])[i3], ops.interval(lo[i3], hi[i3])))
     return out
 
 
@@ -696,6 +761,15 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
         for turn, cond in (("L", left), ("R", right)):
             m = cond.maybe | may_straight | may_tie
             idx = np.nonzero(m)[0]
+            # each turn from the part of the box that can take it
+            c_lo, c_hi, ok = turn_headings(T, side, k[idx], TURN_L if turn == "L" else TURN_R, hl[idx], hh[idx])
+            cut = ok & ((c_lo > hl[idx]) | (c_hi < hh[idx]))
+            if cut.any():
+                idx = idx[ok]
+                th_t = ops.interval(np.where(cut[ok], c_lo[ok], hl[idx]), np.where(cut[ok], c_hi[ok], hh[idx]))
+                parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th_t, cond.yes[idx])
+                continue
+            idx = idx[ok]
             parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], cond.yes[idx], (inv[idx], s_u, th_u))
         idx = np.nonzero(may_straight)[0]
         if len(idx):

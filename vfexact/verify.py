@@ -1127,6 +1127,19 @@ _AXIS_OUT = {Side.E: Fraction(0), Side.N: Fraction(90), Side.W: Fraction(180), S
 _EXTRA_FIELDS = ("g",) + _CIRCLE_FIELDS + _EXACT_FIELDS
 
 
+def _drop_ruled_out(circ: dict, cands: E.Candidates, code, nb, hidx, h_lo, h_hi):
+    """The candidates :meth:`_Follower._circles` did not rule out (``circ["drop"]``), with their arrays
+    (``circ`` is filtered in place)."""
+    drop = circ.pop("drop", None)
+    if drop is None or not drop.any():
+        return cands, code, nb, hidx, h_lo, h_hi
+    keep = np.nonzero(~drop)[0]
+    for f in list(circ):
+        circ[f] = circ[f][keep]
+    cands = E.Candidates(*(getattr(cands, f)[keep] for f in E._CAND_FIELDS))
+    return cands, code[keep], nb[keep], hidx[keep], h_lo[keep], h_hi[keep]
+
+
 def _no_circles(n: int) -> dict:
     """Circle and exact fields of ``n`` rows that know no circle (turn -1, centre NaN) and no exact value."""
     return {"g": np.full(n, -1, dtype=np.int64), **{f: np.full(n, np.nan) for f in _CIRCLE_FIELDS},
@@ -1373,7 +1386,8 @@ class _Follower:
             th_lo, th_hi = br.h_lo, br.h_hi
         return {"x_lo": x_lo, "x_hi": x_hi, "y_lo": y_lo, "y_hi": y_hi, "th_lo": th_lo, "th_hi": th_hi}
 
-    def _circles(self, cands: E.Candidates, krow: np.ndarray, code, hidx, h_lo, h_hi, ent: dict, par: dict | None) -> dict:
+    def _circles(self, cands: E.Candidates, krow: np.ndarray, code, hidx, h_lo, h_hi, ent: dict, par: dict | None,
+                 side: Side | None = None) -> dict:
         """The circle of every candidate that leaves its cell still turning, and the exit tightened by it.
 
         A turn that does not complete in a cell leaves it on its circle, and the next cell's turn, if it
@@ -1385,6 +1399,8 @@ class _Follower:
         ever grow by orders of magnitude at each lap and never close a cycle.  Each refinement is an
         intersection of two enclosures of the same point under the candidate's hypothesis (it is the
         true continuation); where an intersection would be empty, the kernel's enclosure is kept.
+        With ``side`` (the entry side of border branches), the entry headings of each candidate are
+        first cut to those that take its turn (:func:`engine.turn_headings`).
         ``h_lo``, ``h_hi`` are updated in place and ``cands.s_lo``, ``cands.s_hi`` replaced.
         """
         out = _no_circles(len(cands))
@@ -1402,7 +1418,15 @@ class _Follower:
         oy = ops.value(cells[:, 1].astype(float)) * T.d
         px = ox + ops.interval(ent["x_lo"][row], ent["x_hi"][row])
         py = oy + ops.interval(ent["y_lo"][row], ent["y_hi"][row])
-        th = ops.interval(ent["th_lo"][row], ent["th_hi"][row])
+        t_lo, t_hi = ent["th_lo"][row], ent["th_hi"][row]
+        if side is not None:
+            t_lo, t_hi = np.array(t_lo, dtype=float), np.array(t_hi, dtype=float)
+            for turn in (E.TURN_L, E.TURN_R):
+                m = np.nonzero(g == turn)[0]
+                if len(m):
+                    c_lo, c_hi, c_ok = E.turn_headings(T, side, k[m], turn, t_lo[m], t_hi[m])
+                    t_lo[m], t_hi[m] = np.where(c_ok, c_lo, t_lo[m]), np.where(c_ok, c_hi, t_hi[m])
+        th = ops.interval(t_lo, t_hi)
         sgn = np.where(g == E.TURN_R, 1.0, -1.0)  # clockwise: centre at p + r (sin th, -cos th)
         rs = T.r * ops.value(sgn)
         cx = px + rs * ops.sin(th)
@@ -1417,6 +1441,27 @@ class _Follower:
             use = same & (a_lo <= a_hi) & (b_lo <= b_hi)
             cx_lo, cx_hi = np.where(use, a_lo, cx_lo), np.where(use, a_hi, cx_hi)
             cy_lo, cy_hi = np.where(use, b_lo, cy_lo), np.where(use, b_hi, cy_hi)
+            # a turn that reverses the parent's is centred at 2 p - c (the circles are tangent at p)
+            rev = (par["g"][row] >= 0) & (par["g"][row] != g) & np.isfinite(par["cx_lo"][row] + par["cx_hi"][row]
+                                                                            + par["cy_lo"][row] + par["cy_hi"][row])
+            if rev.any():
+                # in rationals (few rows): a centre on a grid line stays exactly on it
+                ri = np.nonzero(rev)[0]
+                d = T.d_exact
+                rx_lo, rx_hi, ry_lo, ry_hi = (np.zeros(len(ri)) for _ in range(4))
+                for n_, m in enumerate(ri.tolist()):
+                    rr = int(row[m])
+                    ci, cj = cells[m]
+                    for (o, e_lo, e_hi, c_lo, c_hi, out_lo, out_hi) in (
+                            (ci * d, ent["x_lo"][rr], ent["x_hi"][rr], par["cx_lo"][rr], par["cx_hi"][rr], rx_lo, rx_hi),
+                            (cj * d, ent["y_lo"][rr], ent["y_hi"][rr], par["cy_lo"][rr], par["cy_hi"][rr], ry_lo, ry_hi)):
+                        out_lo[n_] = _enclose(2 * (o + Fraction(float(e_lo))) - Fraction(float(c_hi)))[0]
+                        out_hi[n_] = _enclose(2 * (o + Fraction(float(e_hi))) - Fraction(float(c_lo)))[1]
+                a_lo, a_hi = np.fmax(cx_lo[ri], rx_lo), np.fmin(cx_hi[ri], rx_hi)
+                b_lo, b_hi = np.fmax(cy_lo[ri], ry_lo), np.fmin(cy_hi[ri], ry_hi)
+                use = (a_lo <= a_hi) & (b_lo <= b_hi)
+                cx_lo[ri], cx_hi[ri] = np.where(use, a_lo, cx_lo[ri]), np.where(use, a_hi, cx_hi[ri])
+                cy_lo[ri], cy_hi[ri] = np.where(use, b_lo, cy_lo[ri]), np.where(use, b_hi, cy_hi[ri])
         ok = np.isfinite(cx_lo) & np.isfinite(cx_hi) & np.isfinite(cy_lo) & np.isfinite(cy_hi)
         cxv, cyv = ops.interval(np.where(ok, cx_lo, 0.0), np.where(ok, cx_hi, 0.0)), ops.interval(np.where(ok, cy_lo, 0.0), np.where(ok, cy_hi, 0.0))
         # the exit on the side line: u = (p' - c) / r, the outgoing one of the two intersections
@@ -1462,12 +1507,63 @@ class _Follower:
         sn_lo, sn_hi = ops.bounds(s_new)
         ns_lo, ns_hi = np.fmax(cands.s_lo[sel], sn_lo), np.fmin(cands.s_hi[sel], sn_hi)
         nh_lo, nh_hi = np.fmax(k_lo, hv_lo), np.fmin(k_hi, hv_hi)
+        # the turn has not completed at the exit: the heading there still needs this turn in this cell
+        for b in range(4):
+            m = np.nonzero(a == b)[0]
+            if len(m):
+                t_lo, t_hi, t_ok = E.turn_headings(T, SIDES[b].opposite, k[m], g[m], nh_lo[m], nh_hi[m])
+                t_ok &= np.isin(g[m], (E.TURN_L, E.TURN_R))
+                nh_lo[m], nh_hi[m] = np.where(t_ok, t_lo, nh_lo[m]), np.where(t_ok, t_hi, nh_hi[m])
         good = (ok & fin & np.isfinite(sn_lo) & np.isfinite(sn_hi) & (ns_lo <= ns_hi) & (nh_lo <= nh_hi)
                 & np.isfinite(ns_lo + ns_hi + nh_lo + nh_hi))
+        if good.any():
+            # the centre once more, from the exit point and heading: intersected with the carried one
+            gi = np.nonzero(good)[0]
+            sv = ops.interval(ns_lo[gi], ns_hi[gi])
+            lv, of = line[gi], o_free[gi]
+            free = of + sv
+            vg = vertical[gi]
+            ex_x = ops.interval(np.where(vg, ops.bounds(lv)[0], ops.bounds(free)[0]), np.where(vg, ops.bounds(lv)[1], ops.bounds(free)[1]))
+            ex_y = ops.interval(np.where(vg, ops.bounds(free)[0], ops.bounds(lv)[0]), np.where(vg, ops.bounds(free)[1], ops.bounds(lv)[1]))
+            hx = ops.interval(nh_lo[gi], nh_hi[gi])
+            r2 = T.r * ops.value(sgn[gi])
+            e_lo, e_hi = ops.bounds(ex_x + r2 * ops.sin(hx))
+            f_lo, f_hi = ops.bounds(ex_y - r2 * ops.cos(hx))
+            a_lo, a_hi = np.fmax(cx_lo[gi], e_lo), np.fmin(cx_hi[gi], e_hi)
+            b_lo, b_hi = np.fmax(cy_lo[gi], f_lo), np.fmin(cy_hi[gi], f_hi)
+            use = (a_lo <= a_hi) & (b_lo <= b_hi) & np.isfinite(a_lo + a_hi + b_lo + b_hi)
+            cx_lo[gi] = np.where(use, a_lo, cx_lo[gi])
+            cx_hi[gi] = np.where(use, a_hi, cx_hi[gi])
+            cy_lo[gi] = np.where(use, b_lo, cy_lo[gi])
+            cy_hi[gi] = np.where(use, b_hi, cy_hi[gi])
         s_lo_all, s_hi_all = cands.s_lo.copy(), cands.s_hi.copy()
         s_lo_all[sel[good]], s_hi_all[sel[good]] = ns_lo[good], ns_hi[good]
         cands.s_lo, cands.s_hi = s_lo_all, s_hi_all
         h_lo[sel[good]], h_hi[sel[good]] = nh_lo[good], nh_hi[good]
+        # a turn whose command is the exit side's outward normal reaches it at the circle's extreme point
+        # that way: it crosses the side's line before completing only when the centre lies strictly
+        # beyond the line; a centre proved on or inside the line rules the candidate out (a centre on
+        # it is the completion exactly on the border, which the completed-turn candidate covers)
+        perp = np.array([T.theta_c[int(kk)] == _AXIS_OUT[SIDES[int(aa)]] for kk, aa in zip(k, a)], dtype=bool)
+        if perp.any():
+            # the line exactly (i d or j d), as floats rounded outward
+            d = T.d_exact
+            l_lo, l_hi = np.zeros(len(sel)), np.zeros(len(sel))
+            for m in np.nonzero(perp)[0].tolist():
+                ci, cj = T.cells[int(k[m])]
+                l_lo[m], l_hi[m] = _enclose(((ci if vertical[m] else cj) + int(far[m])) * d)
+            f_lo = np.where(vertical, cx_lo, cy_lo)
+            f_hi = np.where(vertical, cx_hi, cy_hi)
+            inside = np.where(far, f_hi <= l_lo, f_lo >= l_hi)
+            out["drop"] = np.zeros(len(cands), dtype=bool)
+            out["drop"][sel[perp & inside & ok]] = True
+            # and the centre of one that is not ruled out lies beyond the line: cut it there
+            cut = perp & ~inside
+            for m in np.nonzero(cut)[0].tolist():
+                if vertical[m]:
+                    cx_lo[m], cx_hi[m] = (max(cx_lo[m], l_lo[m]), cx_hi[m]) if far[m] else (cx_lo[m], min(cx_hi[m], l_hi[m]))
+                else:
+                    cy_lo[m], cy_hi[m] = (max(cy_lo[m], l_lo[m]), cy_hi[m]) if far[m] else (cy_lo[m], min(cy_hi[m], l_hi[m]))
         keep = sel[ok]
         out["g"][keep] = g[ok]
         out["cx_lo"][keep], out["cx_hi"][keep] = cx_lo[ok], cx_hi[ok]
@@ -1915,7 +2011,8 @@ class _Follower:
                     # chords of headings off the lines stay numeric: there is no line to continue on
                     code, nb, hidx, h_lo, h_hi = self._outcomes(cands, k, SIDES[a], heads if exact else None)
                     circ = self._circles(cands, k, code, hidx, h_lo, h_hi, self._entry(SIDES[a], sub, exact),
-                                         {f: getattr(sub, f) for f in _EXTRA_FIELDS})
+                                         {f: getattr(sub, f) for f in _EXTRA_FIELDS}, SIDES[a])
+                    cands, code, nb, hidx, h_lo, h_hi = _drop_ruled_out(circ, cands, code, nb, hidx, h_lo, h_hi)
                     self._exact_state(cands, k, code, hidx, h_lo, h_hi, circ, SIDES[a], sub, heads, steps)
                     nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
@@ -2082,6 +2179,8 @@ class _Follower:
                     or_rows[r0] = T.turns_exact(int(k[r0]), Fraction(0)) == (E.TURN_L, E.TURN_R)
             ent = {"x_lo": xs[:, 0], "x_hi": xs[:, 1], "y_lo": ys[:, 0], "y_hi": ys[:, 1], "th_lo": ths, "th_hi": ths}
             circ = self._circles(cands, k, code, hidx, h_lo, h_hi, ent, None) if len(cands) else None
+            if circ is not None:
+                cands, code, nb, hidx, h_lo, h_hi = _drop_ruled_out(circ, cands, code, nb, hidx, h_lo, h_hi)
             starts.append(self._expand(tree, rows, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ) if len(cands) else _Branches.make([]))
             # rows without candidates that were not undecided cannot occur; _expand marks them undecided
         if border["node"]:
@@ -2503,6 +2602,8 @@ def _interleaved(P: _Propagator, items, workers: int, min_chunk: int, here: Call
 #: BOX_PROOF_FIRST levels of subdivision (a box into 2 x 2, a segment into 2 per level), a part left
 #: undecided is split again, down to BOX_PROOF_DEPTH levels; each set for at most BOX_PROOF_CROSSINGS
 #: crossings (a set that closes a loop does so within a few laps)
+# outer boxes per exit border backed up to candidate witnesses in a cell that has none after the samples
+WITNESS_MORE_BACKUPS = 128
 BOX_PROOF_CELL_SETS = 64
 BOX_PROOF_FIRST = 2
 BOX_PROOF_DEPTH = 4
@@ -2768,6 +2869,20 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         ep = np.concatenate(extra)
         ec = np.concatenate(ecell)
         take_interior(ep, ec, F.classify(ep, st.max_crossings))
+    # stage 3b: more outer boxes backed up where no witness is known yet (the unsafe part of a cell may
+    # be a thin sliver along a border that a spread of a few boxes misses)
+    need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
+    if need:
+        rows3, cell3 = [], []
+        for k in need:
+            i, j = T.cells[k]
+            for p in _outer_backups(L, P, k, per_border=WITNESS_MORE_BACKUPS):
+                rows3.append((i * d + p[0], j * d + p[1], p[2]))
+                cell3.append(k)
+        p3 = np.asarray(rows3, dtype=float).reshape(-1, 3)
+        if len(p3):
+            c3 = np.asarray(cell3, dtype=np.int64)
+            take_interior(p3, c3, _classify_parallel(P, F, p3, st.max_crossings, n_workers))
     # stage 4: the cells still without a witness, proved safe by following their exits' outer boxes
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses and int(k) not in unconfirmed]
     proved, box_stats = _box_proofs(L, P, F, need, st.max_crossings, n_workers, progress) if need else (set(), {})

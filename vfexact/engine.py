@@ -763,14 +763,12 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
             idx = np.nonzero(m)[0]
             # each turn from the part of the box that can take it
             c_lo, c_hi, ok = turn_headings(T, side, k[idx], TURN_L if turn == "L" else TURN_R, hl[idx], hh[idx])
-            cut = ok & ((c_lo > hl[idx]) | (c_hi < hh[idx]))
-            if cut.any():
-                idx = idx[ok]
-                th_t = ops.interval(np.where(cut[ok], c_lo[ok], hl[idx]), np.where(cut[ok], c_hi[ok], hh[idx]))
-                parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th_t, cond.yes[idx])
-                continue
-            idx = idx[ok]
-            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th[idx], cond.yes[idx], (inv[idx], s_u, th_u))
+            idx, c_lo, c_hi = idx[ok], c_lo[ok], c_hi[ok]
+            if ((c_lo > hl[idx]) | (c_hi < hh[idx])).any():  # some boxes cut: their keys are new
+                th_t, keys = ops.interval(c_lo, c_hi), None
+            else:
+                th_t, keys = th[idx], (inv[idx], s_u, th_u)
+            parts += _turn(T, side, turn, rows[idx], k[idx], s[idx], th_t, cond.yes[idx], keys)
         idx = np.nonzero(may_straight)[0]
         if len(idx):
             x, y = _entry_point(T, side, s[idx])

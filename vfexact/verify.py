@@ -242,6 +242,15 @@ class _Layout:
                     h = normalise_on_side(side.opposite, T.theta_c[k])
                     if h in self.heads[tb]:
                         self.cmd_hidx[k, a] = self.heads[tb].index(h)
+        # per (cell, exit side): whether the command is the side's outward normal, and the side's line
+        # (x = i d or (i + 1) d, y = j d or (j + 1) d) as floats rounded outward
+        self.cmd_out = np.zeros((self.nc, 4), dtype=bool)
+        self.side_line = np.zeros((self.nc, 4, 2))
+        for k, (i, j) in enumerate(T.cells):
+            for a, side in enumerate(SIDES):
+                self.cmd_out[k, a] = T.theta_c[k] == _AXIS_OUT[side]
+                base, far = (i, side is Side.E) if side in (Side.W, Side.E) else (j, side is Side.N)
+                self.side_line[k, a] = _enclose((base + far) * d)
         self._chord: dict = {}
 
     def _kind(self, i, j) -> str:
@@ -1544,26 +1553,20 @@ class _Follower:
         # that way: it crosses the side's line before completing only when the centre lies strictly
         # beyond the line; a centre proved on or inside the line rules the candidate out (a centre on
         # it is the completion exactly on the border, which the completed-turn candidate covers)
-        perp = np.array([T.theta_c[int(kk)] == _AXIS_OUT[SIDES[int(aa)]] for kk, aa in zip(k, a)], dtype=bool)
+        perp = self.L.cmd_out[k, a]
         if perp.any():
-            # the line exactly (i d or j d), as floats rounded outward
-            d = T.d_exact
-            l_lo, l_hi = np.zeros(len(sel)), np.zeros(len(sel))
-            for m in np.nonzero(perp)[0].tolist():
-                ci, cj = T.cells[int(k[m])]
-                l_lo[m], l_hi[m] = _enclose(((ci if vertical[m] else cj) + int(far[m])) * d)
+            l_lo, l_hi = self.L.side_line[k, a, 0], self.L.side_line[k, a, 1]
             f_lo = np.where(vertical, cx_lo, cy_lo)
             f_hi = np.where(vertical, cx_hi, cy_hi)
             inside = np.where(far, f_hi <= l_lo, f_lo >= l_hi)
             out["drop"] = np.zeros(len(cands), dtype=bool)
             out["drop"][sel[perp & inside & ok]] = True
             # and the centre of one that is not ruled out lies beyond the line: cut it there
-            cut = perp & ~inside
-            for m in np.nonzero(cut)[0].tolist():
-                if vertical[m]:
-                    cx_lo[m], cx_hi[m] = (max(cx_lo[m], l_lo[m]), cx_hi[m]) if far[m] else (cx_lo[m], min(cx_hi[m], l_hi[m]))
-                else:
-                    cy_lo[m], cy_hi[m] = (max(cy_lo[m], l_lo[m]), cy_hi[m]) if far[m] else (cy_lo[m], min(cy_hi[m], l_hi[m]))
+            up, down = perp & ~inside & far, perp & ~inside & ~far
+            cx_lo = np.where(up & vertical, np.maximum(cx_lo, l_lo), cx_lo)
+            cx_hi = np.where(down & vertical, np.minimum(cx_hi, l_hi), cx_hi)
+            cy_lo = np.where(up & ~vertical, np.maximum(cy_lo, l_lo), cy_lo)
+            cy_hi = np.where(down & ~vertical, np.minimum(cy_hi, l_hi), cy_hi)
         keep = sel[ok]
         out["g"][keep] = g[ok]
         out["cx_lo"][keep], out["cx_hi"][keep] = cx_lo[ok], cx_hi[ok]
@@ -2564,6 +2567,18 @@ def _outer_backups(L: _Layout, P: _Propagator, k: int, per_border: int = 24):
     return out
 
 
+def _outer_backup_points(L: _Layout, P: _Propagator, cells: list[int], per_border: int = 24):
+    """:func:`_outer_backups` of every cell of ``cells`` in map coordinates: ``(points, cell)`` arrays."""
+    d = L.T.d_float
+    pts, owner = [], []
+    for k in cells:
+        i, j = L.T.cells[k]
+        for p in _outer_backups(L, P, k, per_border):
+            pts.append((i * d + p[0], j * d + p[1], p[2]))
+            owner.append(k)
+    return np.asarray(pts, dtype=float).reshape(-1, 3), np.asarray(owner, dtype=np.int64)
+
+
 def _outer_border_configs(L: _Layout, P: _Propagator, bid: int, per_part: int = 24):
     """(s, theta, hidx) at the centres of outer boxes and segments of directed border ``bid`` (into its cell)."""
     side = SIDES[bid % 4]
@@ -2597,13 +2612,13 @@ def _interleaved(P: _Propagator, items, workers: int, min_chunk: int, here: Call
     return out
 
 
+#: outer boxes per exit border backed up to candidate witnesses in a cell that has none after the samples
+WITNESS_MORE_BACKUPS = 128
 #: the box proof of a cell (:func:`_box_proofs`): cells with at most BOX_PROOF_CELL_SETS outer boxes
 #: and segments on the borders out of them are tried; each box is followed as its parts after
 #: BOX_PROOF_FIRST levels of subdivision (a box into 2 x 2, a segment into 2 per level), a part left
 #: undecided is split again, down to BOX_PROOF_DEPTH levels; each set for at most BOX_PROOF_CROSSINGS
 #: crossings (a set that closes a loop does so within a few laps)
-# outer boxes per exit border backed up to candidate witnesses in a cell that has none after the samples
-WITNESS_MORE_BACKUPS = 128
 BOX_PROOF_CELL_SETS = 64
 BOX_PROOF_FIRST = 2
 BOX_PROOF_DEPTH = 4
@@ -2828,19 +2843,13 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     # stage 2: outer boxes of the cell's exits (backed up inside) and of its entries (border configurations)
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
     if need:
-        rows2, cell2 = [], []
+        p2, c2 = _outer_backup_points(L, P, need)
         b_bid, b_s, b_th, b_h, b_cell = [], [], [], [], []
         for k in need:
-            i, j = T.cells[k]
-            for p in _outer_backups(L, P, k):
-                rows2.append((i * d + p[0], j * d + p[1], p[2]))
-                cell2.append(k)
             for a in range(4):
                 bid = 4 * k + a
                 for s, th, h in _outer_border_configs(L, P, bid):
                     b_bid.append(bid), b_s.append(s), b_th.append(th), b_h.append(h), b_cell.append(k)
-        p2 = np.asarray(rows2, dtype=float).reshape(-1, 3)
-        c2 = np.asarray(cell2, dtype=np.int64)
         if len(p2):
             take_interior(p2, c2, F.classify(p2, st.max_crossings))
         if b_bid:
@@ -2873,15 +2882,8 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     # be a thin sliver along a border that a spread of a few boxes misses)
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
     if need:
-        rows3, cell3 = [], []
-        for k in need:
-            i, j = T.cells[k]
-            for p in _outer_backups(L, P, k, per_border=WITNESS_MORE_BACKUPS):
-                rows3.append((i * d + p[0], j * d + p[1], p[2]))
-                cell3.append(k)
-        p3 = np.asarray(rows3, dtype=float).reshape(-1, 3)
+        p3, c3 = _outer_backup_points(L, P, need, WITNESS_MORE_BACKUPS)
         if len(p3):
-            c3 = np.asarray(cell3, dtype=np.int64)
             take_interior(p3, c3, _classify_parallel(P, F, p3, st.max_crossings, n_workers))
     # stage 4: the cells still without a witness, proved safe by following their exits' outer boxes
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses and int(k) not in unconfirmed]

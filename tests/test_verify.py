@@ -210,6 +210,44 @@ def test_chords_move_the_way_the_propagation_assumes():
     assert chords > 1000
 
 
+@pytest.mark.parametrize("side", ["W", "S", "E", "N"])
+def test_chords_only_where_the_command_points_out(side):
+    """A turn leaves through the side it entered by before it completes only when the cell's command
+    points out through that side, or runs along it and the turn starts at the tie (the opposite
+    heading along the side), which the engine keeps wherever the heading box reaches that end of the
+    range (``engine._chord_possible``).  Checked against the float forward map of every command in
+    steps of 15 degrees, with entries crowded at the ends of the heading range."""
+
+    from vfexact import Scenario
+    from vfexact import engine as E
+    from vfexact.cellmaps import CellMap
+    from vfexact.geometry import HEADING_RANGE_DEG, Side
+
+    side = Side(side)
+    rng = np.random.default_rng(1)
+    lo, hi = HEADING_RANGE_DEG[side]
+    seen = {E.CHORD_OUT: 0, E.CHORD_NONE: 0, E.CHORD_AT_LO: 0, E.CHORD_AT_HI: 0}
+    chords = 0
+    for cmd in range(0, 360, 15):
+        for r in (1, 4, 9, 25):
+            T = E.CellTable(Scenario.from_rows([[cmd]], cell_size=10, turn_radius=r, tie="left", outside="exit"))
+            rule = int(T.chord_rule[side][0])
+            seen[rule] += 1
+            n = 3000
+            u = np.concatenate([rng.random(n), rng.random(n) ** 8, 1 - rng.random(n) ** 8])
+            th = np.radians(lo + (hi - lo) * u)
+            s = rng.random(len(th)) * 10
+            out = CellMap(10, r, cmd, tie="left").forward_batch(side, s, th)
+            chord = (out["kind"] == "C") & (out["exit"] == side.value)
+            possible = E._chord_possible(T, side, np.zeros(len(th), dtype=np.int64), T.ops.interval(th, th),
+                                         np.arange(len(th)))
+            assert not (chord & ~possible).any(), (cmd, r, np.degrees(th[chord & ~possible])[:5])
+            if rule == E.CHORD_NONE:
+                assert not possible.any()
+            chords += int(chord.sum())
+    assert all(seen.values()) and chords > 1000, (seen, chords)
+
+
 def _without_times(doc):
     if isinstance(doc, dict):
         return {k: _without_times(v) for k, v in doc.items() if k != "seconds"}

@@ -59,6 +59,8 @@ SIDE_INDEX = {s: k for k, s in enumerate(SIDES)}
 TURN_L, TURN_R, TURN_S = 0, 1, 2
 #: kinds of a candidate
 KIND_C, KIND_CS, KIND_S = 0, 1, 2
+#: the command's direction on an entry side (CellTable.chord_rule)
+CHORD_OUT, CHORD_NONE, CHORD_AT_LO, CHORD_AT_HI = 0, 1, 2, 3
 
 
 _RAD_CACHE: dict[Fraction, tuple[float, float]] = {}
@@ -134,6 +136,20 @@ class CellTable:
             self.cmd_on_side[side], self.tie_on_side[side] = c, t
             self.cmd_rad[side] = _deg_enclosure(ops, c)
             self.tie_rad[side] = _deg_enclosure(ops, t)
+
+        # per entry side: whether a turn can leave through the side it entered by before it completes
+        # (a chord), by the command's direction on that side (see _turn): CHORD_OUT the command points
+        # out through it; CHORD_NONE strictly in; CHORD_AT_LO / CHORD_AT_HI along it, at the low or
+        # the high end of the side's heading range
+        self.chord_rule: dict[Side, np.ndarray] = {}
+        self.side_rad: dict[Side, tuple[float, float, float, float]] = {}
+        for side in SIDES:
+            lo, hi = HEADING_RANGE_DEG[side]
+            self.chord_rule[side] = np.array([CHORD_NONE if lo < c < hi else CHORD_AT_LO if c == lo
+                                              else CHORD_AT_HI if c == hi else CHORD_OUT
+                                              for c in self.cmd_on_side[side]], dtype=np.int64)
+            (lo_a, lo_b), (hi_a, hi_b) = (ops.bounds(_deg_enclosure(ops, [Fraction(v)])) for v in (lo, hi))
+            self.side_rad[side] = (float(np.min(lo_a)), float(np.max(lo_b)), float(np.min(hi_a)), float(np.max(hi_b)))
 
     def turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
         """Turn codes for an exact heading (degrees) in cell ``k``: straight, one turn, or both at a tie."""
@@ -661,6 +677,10 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, key
         if not m.any():
             continue
         idx = np.nonzero(m)[0]
+        if A == side.value:
+            idx = idx[_chord_possible(T, side, k[idx], th, idx)]
+            if not len(idx):
+                continue
         base = cond.yes[idx] & certain_base[idx]
         if A != "T":
             s1, h1 = arc.evaluate(K["exit"][A], idx)
@@ -669,6 +689,23 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, key
         x, y = arc.evaluate(K["turn_end"], idx)
         out += _after_turn(T, rows[idx], code, k[idx], x, y, base)
     return out
+
+
+def _chord_possible(T: CellTable, side: Side, k, th, idx) -> np.ndarray:
+    """Per row ``idx``: whether a turn entered across ``side`` with a heading of ``th[idx]`` may leave
+    through ``side`` again before it completes (a chord).
+
+    A turn sweeps the headings from the entry heading to the command the short way.  When the command
+    points into the cell (strictly inside the side's heading range), both ends lie in that range, so
+    does every heading swept, and the distance from the side's line grows for as long as the turn
+    lasts: no chord.  When the command runs along the side, the same holds for every entry heading
+    but the opposite one along the side, the tie, whose turn may sweep outward; it holds where the
+    heading box excludes that end of the range.  A chord needs a command that points out."""
+    rule = T.chord_rule[side][k]
+    t_lo, t_hi = (np.asarray(v, dtype=float)[idx] for v in T.ops.bounds(th))
+    _, lo_hi, hi_lo, _ = T.side_rad[side]
+    never = (rule == CHORD_NONE) | ((rule == CHORD_AT_LO) & (t_hi < hi_lo)) | ((rule == CHORD_AT_HI) & (t_lo > lo_hi))
+    return ~never
 
 
 def _after_turn(T: CellTable, rows, code, k, x, y, base) -> list[Candidates]:

@@ -37,6 +37,7 @@ def test_box_proof_only_turns_undecided_cells_into_safe_ones(smooth10, monkeypat
     proved = _box_proved(res)
     assert proved and res.stats["box_proof_proved"] == len(proved) <= res.stats["box_proof_cells"]
     monkeypatch.setattr(V, "BOX_PROOF_CELL_SETS", -1)  # no cell qualifies: the proof is off
+    monkeypatch.setattr(V, "BOX_PROOF_LARGE", -1)
     base = V.verify(sc)
     assert base.stats["box_proof_proved"] == 0 and not _box_proved(base)
     assert base.unsafe_cells() == res.unsafe_cells()
@@ -100,7 +101,7 @@ def _check_sets(sc, n_sets, seed):
     L, F = res._L, V._Follower(res._P)
     rng = np.random.default_rng(seed)
     rows = _random_sets(L, rng, n_sets)
-    codes = V._classify_set_rows(F, rows, 60)
+    codes = V._classify_set_rows(F, rows, 60)[:, 0]
     safe = np.nonzero(codes == V._SAFE)[0]
     checked = 0
     for m in safe:

@@ -18,12 +18,14 @@ The expected verdicts come from the 50-digit reference simulator, not from the v
 from __future__ import annotations
 
 import json
+import math
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import vfexact.engine as E
 import vfexact.verify as verify_module
 from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
@@ -220,7 +222,6 @@ def test_loops_converging_to_a_coincidence_are_proved_safe():
     outward normal unless its centre lies beyond the side, so the lobe's centres are cut to y <= 2.5
     and, mirrored at the reversal, to y >= 2.5 on the right-hand lobe, which then cannot cross
     y = 2.5 before completing (docs/verifier.md, "Verdicts")."""
-    import math
 
     sc = Scenario.from_rows(_EIGHT, cell_size=Fraction(5, 2), turn_radius=Fraction(6, 5), tie="left",
                             outside="obstacle")
@@ -263,3 +264,110 @@ def test_flight_along_a_line_through_a_vertex_is_never_safe():
     code = _Follower(res._P).classify_border([bid], [1.0], [0.0], [h], 400)[0]
     assert code != _SAFE
     assert res.cell_status(0, 1) != "safe"
+
+
+# ---------------------------------------------------------------------------
+# circles the policy keeps the vehicle on (_Follower.invariant_circle)
+# ---------------------------------------------------------------------------
+
+#: tests/data/handsolved/tie-left.json: columns 0-1 command 0 deg, column 2 180 deg, obstacle row on top
+_TIE_ROWS = [["#", "#", "#"], [0, 0, 180], [0, 0, 180], [0, 0, 180]]
+
+
+def _axis_points(g, cx, cy, r):
+    """The four points of the circle where the heading is on an axis, with that heading (degrees): exact
+    rationals, so that the simulator starts exactly on the circle."""
+    sgn = 1 if g == E.TURN_L else -1  # counter-clockwise: p = c + r (sin th, -cos th)
+    out = []
+    for th, (sx, cx_) in ((0, (0, 1)), (90, (1, 0)), (180, (0, -1)), (270, (-1, 0))):
+        out.append((cx + sgn * r * sx, cy - sgn * r * cx_, th))
+    return out
+
+
+@pytest.mark.parametrize("tie, g, centre, kept", [
+    ("left", E.TURN_L, (20, 6), True),  # Lemma 4 (b) of tie-both.md: circles for ever, through (20, 10)
+    ("left", E.TURN_L, (20, 14), True),  # through the vertices (20, 10) and (20, 18)
+    ("left", E.TURN_L, (20, 26), False),  # reaches y = 30: the obstacle row
+    ("left", E.TURN_R, (20, 6), False),  # clockwise at the tie points: the tie turns left
+    ("right", E.TURN_R, (20, 6), True),
+    ("both", E.TURN_L, (20, 6), False),  # either turn may happen at the tie
+])
+def test_circles_centred_on_the_interface_are_kept(tie, g, centre, kept):
+    """On the tie map, a circle centred exactly on x = 20 is flown for ever, the turn ending exactly on
+    the interface and the tie starting it again; the lemma proves it, and the 50-digit simulator
+    agrees from the four exact points of the circle where the heading is on an axis."""
+    sc = Scenario.from_rows(_TIE_ROWS, cell_size=10, turn_radius=4, tie=tie, outside="exit")
+    F = _follower_without_sets(sc)
+    c = tuple(Fraction(v) for v in centre)
+    assert F.invariant_circle(g, (c[0], c[0]), (c[1], c[1])) is kept
+    if kept:
+        for x, y, th in _axis_points(g, c[0], c[1], Fraction(4)):
+            assert simulate(sc, x, y, theta_deg=th, digits=50).outcome is Outcome.LOOP
+
+
+def test_circles_off_the_interface_are_not_kept():
+    """A centre 1 mm west of the interface: the turn crosses x = 20 before it ends, the next cell turns
+    the other way, and the vehicle zigzags up the interface into the obstacle (Lemma 4 (c)).  A box
+    of centres that contains such a centre is not proved either."""
+    sc = Scenario.from_rows(_TIE_ROWS, cell_size=10, turn_radius=4, tie="left", outside="exit")
+    F = _follower_without_sets(sc)
+    w = Fraction(1, 1000)
+    assert simulate(sc, 24 - w, 6, theta_deg=90, digits=50).outcome is Outcome.OBSTACLE
+    assert not F.invariant_circle(E.TURN_L, (20 - w, 20 - w), (Fraction(6), Fraction(6)))
+    assert not F.invariant_circle(E.TURN_L, (20 - w, Fraction(20)), (Fraction(6), Fraction(6)))
+    # a box of centres on the interface is proved as a whole
+    assert F.invariant_circle(E.TURN_L, (Fraction(20), Fraction(20)), (Fraction(5), Fraction(13)))
+
+
+def _rotation_map(rng, n):
+    """A random n x n map of axis commands, obstacles and goals, with 2 x 2 blocks that circulate round
+    their middle vertex planted in it (counter-clockwise or clockwise); and those vertices (i, j)."""
+    kinds = [0, 90, 180, 270, 0, 90, 180, 270, "#", "G"]
+    rows = [[kinds[int(rng.integers(len(kinds)))] for _ in range(n)] for _ in range(n)]
+    middles = []
+    for _ in range(rng.integers(1, 3)):
+        i, j = (int(v) for v in rng.integers(0, n - 1, size=2))  # the block's south-west cell (i, j)
+        middles.append((i + 1, j + 1))
+        ccw = rng.random() < 0.5
+        block = {(0, 0): 0, (1, 0): 90, (1, 1): 180, (0, 1): 270} if ccw else {(0, 0): 90, (0, 1): 0, (1, 1): 270, (1, 0): 180}
+        for (di, dj), h in block.items():
+            rows[n - 1 - (j + dj)][i + di] = h
+    return rows, middles
+
+
+def test_kept_circles_never_reach_the_obstacle_under_the_simulator():
+    """Random maps with circulating blocks; random circles centred on grid vertices, on grid lines and
+    off them, of random radius and direction.  Wherever the lemma says the circle is kept, the
+    50-digit simulator started at the circle's four exact axis points never reaches the obstacle."""
+    rng = np.random.default_rng(5)
+    kept = 0
+    for _ in range(100):
+        n = int(rng.integers(3, 6))
+        d = Fraction(int(rng.integers(2, 11)), int(rng.integers(1, 3)))
+        rows, middles = _rotation_map(rng, n)
+        sc = Scenario.from_rows(rows, cell_size=d, turn_radius=d * Fraction(int(rng.integers(1, 12)), 8),
+                                tie=str(rng.choice(["left", "right", "both"])), outside=str(rng.choice(["exit", "obstacle"])))
+        F = _follower_without_sets(sc)
+        r = sc.r
+        for _ in range(16):
+            u, v = (Fraction(int(rng.integers(0, 4 * n + 1)), 4) * d for _ in range(2))
+            if rng.random() < 0.3:  # the middle of a circulating block
+                u, v = (m * d for m in middles[int(rng.integers(len(middles)))])
+            elif rng.random() < 0.6:  # on a vertex or a grid line
+                u = Fraction(round(u / d)) * d
+                if rng.random() < 0.5:
+                    v = Fraction(round(v / d)) * d
+            g = int(rng.choice([E.TURN_L, E.TURN_R]))
+            if not F.invariant_circle(g, (u, u), (v, v)):
+                continue
+            kept += 1
+            for x, y, th in _axis_points(g, u, v, r):
+                if not (0 <= x <= n * d and 0 <= y <= n * d):
+                    continue
+                cells = [(i, j) for i in {math.floor(x / d), math.ceil(x / d) - 1} for j in {math.floor(y / d), math.ceil(y / d) - 1}
+                         if 0 <= i < n and 0 <= j < n]
+                if not any(sc.kind(i, j).value == "free" for i, j in cells):
+                    continue
+                out = simulate(sc, x, y, theta_deg=th, digits=50).outcome
+                assert out is not Outcome.OBSTACLE, (sc, g, u, v, x, y, th)
+    assert kept >= 100, kept

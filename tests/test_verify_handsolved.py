@@ -14,8 +14,7 @@ fractions).  Checked here:
   lies within the verifier's bounds, which are at most 0.05 wide.
 
 Scenarios with opposing neighbours (ties on sets of positive measure) are
-sampled and verified in the slow tier; there the verifier leaves the cells
-in ``KNOWN_UNDECIDED`` undecided (never decided against the derivation).
+sampled and verified in the slow tier.
 """
 
 from __future__ import annotations
@@ -228,21 +227,12 @@ def _result(name: str):
     return _verified(name)
 
 
-#: cells the verifier leaves undecided although the derivation proves them safe: on the tie maps
-#: with one tie rule, the outer box sets on the borders out of these cells are not empty at 1/64
-#: (docs/verifier.md, "Limits").  Undecided is never a contradiction; the test also requires that
-#: these cells stay undecided rather than decided the other way.
-KNOWN_UNDECIDED = {"tie-left": {"0,0"}, "tie-right": {"0,0", "0,1"}}
-
-
 @pytest.mark.parametrize("name", VERIFY_NAMES)
 def test_verify_cell_status(name):
     res = _result(name)
     expected = _expected(name)["cell_status"]
     got = {key: res.cell_status(*_cell(key)) for key in expected}
-    known = KNOWN_UNDECIDED.get(name, set())
-    assert {k: v for k, v in got.items() if k not in known} == {k: v for k, v in expected.items() if k not in known}
-    assert all(got[k] in ("undecided", expected[k]) for k in known), {k: got[k] for k in known}
+    assert got == expected
 
 
 @pytest.mark.parametrize("name", VERIFY_NAMES)

@@ -549,9 +549,12 @@ def _pool_classify(points, max_crossings: int):
 
 
 def _classify_set_rows(F: "_Follower", rows: np.ndarray, max_crossings: int) -> np.ndarray:
-    """:meth:`_Follower.classify_sets` of rows ``(bid, s_lo, s_hi, h_lo, h_hi, hidx)``."""
-    return F.classify_sets(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4],
-                           rows[:, 5].astype(np.int64), max_crossings)
+    """:meth:`_Follower.classify_sets` of rows ``(bid, s_lo, s_hi, h_lo, h_hi, hidx)``: per row its
+    verdict code and its work (:meth:`_Follower.follow`), as an ``(n, 2)`` array."""
+    work = np.zeros(len(rows), dtype=np.int64)
+    codes = F.classify_sets(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4],
+                            rows[:, 5].astype(np.int64), max_crossings, work)
+    return np.column_stack([codes, work])
 
 
 def _pool_classify_sets(rows, max_crossings: int):
@@ -1211,6 +1214,8 @@ class _Follower:
         self._hi: dict[Fraction, int] = {}
         self._hv_enc: list[tuple[float, float]] = []  # their radian enclosures
         # which exact-heading lines are on an axis (0, 90, 180, 270 degrees), per border and index
+        self._cmd_vec: dict = {}
+        self._inv_cache: dict = {}
         self._head_axis = np.zeros((self.L.nb, 2), dtype=bool)
         for bid, hs in enumerate(self.L.heads):
             for h, q in enumerate(hs):
@@ -1268,6 +1273,141 @@ class _Follower:
         if a > b:
             a, b = b, a
         return _enclose(a)[0], _enclose(b)[1]
+
+    # -- circles that the policy keeps the vehicle on
+    def _command_vector(self, k: int) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]:
+        """``(cos, sin)`` of cell ``k``'s command as rational intervals: exact on the axes, else the
+        outward-rounded enclosures."""
+        hit = self._cmd_vec.get(k)
+        if hit is None:
+            q = self.L.T.theta_c[k]
+            axis = {0: (1, 0), 90: (0, 1), 180: (-1, 0), 270: (0, -1)}
+            if q in axis:
+                c, s_ = (Fraction(v) for v in axis[q])
+                hit = ((c, c), (s_, s_))
+            else:
+                ops = self.L.T.ops
+                th = E._deg_enclosure(ops, [q])
+                (c0, c1), (s0, s1) = (tuple(Fraction(float(np.min(b)) if n == 0 else float(np.max(b)))
+                                            for n, b in enumerate(ops.bounds(f(th)))) for f in (ops.cos, ops.sin))
+                hit = ((c0, c1), (s0, s1))
+            self._cmd_vec[k] = hit
+        return hit
+
+    def invariant_circle(self, g: int, cx: tuple[Fraction, Fraction], cy: tuple[Fraction, Fraction]) -> bool:
+        """Whether every circle of radius ``r`` centred in the box ``cx x cy`` (rational intervals),
+        flown in direction ``g`` (``E.TURN_L`` counter-clockwise, ``E.TURN_R`` clockwise), is one the
+        policy keeps the vehicle on and that never reaches the obstacle: then every configuration on
+        such a circle, heading along it in that direction, is safe.
+
+        The lemma (docs/verifier.md, "Circles the policy keeps"): in a cell with command ``v`` the
+        controller turns towards ``v``; at a point ``p`` of a circle ``C`` centred at ``c`` its error is
+        in ``[0, 180]`` degrees in the turn direction exactly when ``(p - c) . v <= 0`` (the half of the
+        circle behind the centre, seen along ``v``): 0 at the point where the heading is ``v``, 180 at
+        the opposite one.  So if, for every free cell ``Q`` whose closure meets ``C``,
+        ``closure(Q)`` lies in the half-plane ``(p - c) . v_Q <= 0``, the vehicle on ``C`` keeps
+        turning the same way in the cell it moves into (MODEL.md: across a border, and through a
+        vertex, into the cell it moves into, here the cell that holds the arc ahead of it):
+
+        * inside the half-plane it turns towards ``v_Q`` along ``C``;
+        * at the point of heading ``v_Q`` (error 0) a straight flight would start, but it moves
+          into ``(p - c) . v_Q > 0``, out of ``closure(Q)``, at once, so it has length zero and the
+          next cell's command applies there;
+        * at the opposite point the error is exactly 180 degrees: the tie rule must turn the same
+          way, or that point must lie outside ``closure(Q)``.
+
+        Besides, no circle of the box may meet a closed obstacle cell, nor, under ``outside =
+        "obstacle"``, the map's edge; goal cells and, under ``"exit"``, the outside end the flight
+        safely and need nothing.  Every comparison is exact in rationals (the centre as given, the
+        command exactly on the axes); off the axes the command's enclosure only proves strict
+        inequalities.  Circles centred exactly on a grid line whose turn ends exactly on it, and
+        that pass through grid vertices, are decided this way, where the enclosures of one cell
+        step at a time cannot separate the vertex.
+        """
+        key = (g, cx, cy)
+        hit = self._inv_cache.get(key)
+        if hit is not None:
+            return hit
+        hit = self._invariant_circle(g, cx, cy)
+        self._inv_cache[key] = hit
+        return hit
+
+    def _invariant_circle(self, g: int, cx, cy) -> bool:
+        L = self.L
+        sc, T = L.sc, L.T
+        d, r = T.d_exact, T.r_exact
+        if g not in (E.TURN_L, E.TURN_R) or cx[0] > cx[1] or cy[0] > cy[1]:
+            return False
+        # the cells whose closure a circle of the box may meet
+        # (cell m's closure [m d, (m + 1) d] meets [a, b] iff a / d - 1 <= m <= b / d)
+        i0, i1 = math.ceil((cx[0] - r) / d) - 1, math.floor((cx[1] + r) / d)
+        j0, j1 = math.ceil((cy[0] - r) / d) - 1, math.floor((cy[1] + r) / d)
+        if (i1 - i0 + 1) * (j1 - j0 + 1) > 64:
+            return False
+        r2 = r * r
+        tie_ok = T.tie is (Tie.LEFT if g == E.TURN_L else Tie.RIGHT)
+        sigma = 1 if g == E.TURN_L else -1
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                qx0, qx1, qy0, qy1 = i * d, (i + 1) * d, j * d, (j + 1) * d
+                # squared distances between the centre box and the closed cell: nearest and farthest
+                dx = max(Fraction(0), qx0 - cx[1], cx[0] - qx1)
+                dy = max(Fraction(0), qy0 - cy[1], cy[0] - qy1)
+                near = dx * dx + dy * dy
+                fx = max(qx1 - cx[0], cx[1] - qx0)
+                fy = max(qy1 - cy[0], cy[1] - qy0)
+                far = fx * fx + fy * fy
+                on_map = 0 <= i < sc.nx and 0 <= j < sc.ny
+                kind = sc.kind(i, j) if on_map else None
+                if not on_map or kind is CellKind.OBSTACLE:
+                    if on_map or sc.outside is Outside.OBSTACLE:
+                        if not (r2 < near or far < r2):
+                            return False  # a circle may touch the obstacle (or the geofence)
+                    continue
+                if kind is CellKind.GOAL or not (near <= r2 <= far):
+                    continue
+                (vc0, vc1), (vs0, vs1) = self._command_vector(T.index[(i, j)])
+                # max of (p - c) . v over the cell, the centres and the command's enclosure
+                ux, uy = (qx0 - cx[1], qx1 - cx[0]), (qy0 - cy[1], qy1 - cy[0])
+                top = max(a * b for a in ux for b in (vc0, vc1)) + max(a * b for a in uy for b in (vs0, vs1))
+                if top > 0:
+                    return False
+                if not tie_ok:
+                    # the point of error 180: c + r sigma (-sin, cos) of the command, outside the cell
+                    px = (cx[0] + r * min(-sigma * vs0, -sigma * vs1), cx[1] + r * max(-sigma * vs0, -sigma * vs1))
+                    py = (cy[0] + r * min(sigma * vc0, sigma * vc1), cy[1] + r * max(sigma * vc0, sigma * vc1))
+                    if not (px[1] < qx0 or px[0] > qx1 or py[1] < qy0 or py[0] > qy1):
+                        return False
+        return True
+
+    def _centre_box(self, q: int, lo: float, hi: float) -> tuple[Fraction, Fraction] | None:
+        """A centre coordinate as a rational interval: the exact value of its form ``q`` when that is
+        a constant, else the enclosure ``[lo, hi]`` intersected with the form's."""
+        if q >= 0:
+            f = self._qv[q]
+            if f[0] < 0:
+                return (f[2], f[2])
+            a, b = self._enclosure(f)
+            lo, hi = max(lo, a), min(hi, b)
+        if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+            return None
+        return (Fraction(lo), Fraction(hi))
+
+    def _kept_on_circles(self, br: "_Branches") -> np.ndarray:
+        """Per branch: whether it is on a circle the policy keeps it on, away from the obstacle
+        (:meth:`invariant_circle`), so that it is safe.
+
+        Only branches that know a coordinate of their centre exactly are tried: the half-planes of
+        the cells next to the centre meet in it, so a box of centres around a grid line or vertex
+        fails where the exact centre on it succeeds, and trying every circle at every step costs
+        more than the rest of the follower (on the bundled 20 x 20 field, 15 times its time)."""
+        out = np.zeros(len(br), dtype=bool)
+        for m in np.nonzero((br.g >= 0) & ((br.qcx >= 0) | (br.qcy >= 0)))[0].tolist():
+            cx = self._centre_box(int(br.qcx[m]), float(br.cx_lo[m]), float(br.cx_hi[m]))
+            cy = self._centre_box(int(br.qcy[m]), float(br.cy_lo[m]), float(br.cy_hi[m]))
+            if cx is not None and cy is not None:
+                out[m] = self.invariant_circle(int(br.g[m]), cx, cy)
+        return out
 
     def _interior_fast(self, pts: np.ndarray):
         """The rows of ``pts`` that lie clearly inside a free cell, with their cell and local coordinates.
@@ -1730,6 +1870,29 @@ class _Follower:
             if s_out is not None:
                 self._exit_position(m, cands, circ, s_out)
 
+    def _on_side(self, cands: E.Candidates, code, nb, hidx, h_lo, h_hi, circ: dict):
+        """Continuing candidates with their exit positions cut to the exit side, ``[0, d]``.
+
+        A candidate's hypothesis is that the configuration leaves through that side, so its position
+        there lies on the side; an enclosure that reaches beyond an end (a branch whose exact form or
+        circle puts it at a vertex, with rounding on either side) would otherwise carry positions of
+        the neighbouring side into the next cell, where they are followed as if they were real.  A
+        candidate whose enclosure lies wholly beyond an end is ruled out."""
+        cont = np.nonzero(code == 3)[0]
+        if not len(cont):
+            return cands, code, nb, hidx, h_lo, h_hi
+        d_hi = float(self.L.T.ops.bounds(self.L.T.d)[1])
+        lo, hi = cands.s_lo[cont], cands.s_hi[cont]
+        nl, nh = np.maximum(lo, 0.0), np.minimum(hi, d_hi)
+        cands.s_lo, cands.s_hi = cands.s_lo.copy(), cands.s_hi.copy()
+        cands.s_lo[cont], cands.s_hi[cont] = nl, nh
+        gone = ~(nl <= nh)
+        if not gone.any():
+            return cands, code, nb, hidx, h_lo, h_hi
+        circ["drop"] = np.zeros(len(cands), dtype=bool)
+        circ["drop"][cont[gone]] = True
+        return _drop_ruled_out(circ, cands, code, nb, hidx, h_lo, h_hi)
+
     def _exit_position(self, m, cands, circ, s_out: tuple):
         """Candidate ``m`` leaves at the exact position form ``s_out``: tighten its enclosure with it and
         carry it, unless the two are disjoint."""
@@ -1967,17 +2130,27 @@ class _Follower:
             seen.setdefault(key, []).append([lo, hi, hl, hh, node, circle, qs, qh, qns[m]])
         return br.take(np.nonzero(keep)[0])
 
-    def follow(self, tree: _Tree, br: _Branches, max_crossings: int):
+    def follow(self, tree: _Tree, br: _Branches, max_crossings: int, work: np.ndarray | None = None):
+        """Step the branches ``br`` crossing after crossing, up to ``max_crossings``, valuing the
+        leaves of ``tree``.  ``work``, if given (one entry per root), counts each root's branches over
+        the steps: a measure of the cost that does not depend on which roots are followed together
+        (each root's branches, cycles and budget are its own)."""
         L, T = self.L, self.L.T
         steps = 0
         seen: dict = {}
         while len(br):
+            if work is not None:
+                work += np.bincount(tree.roots(br.node), minlength=len(work))[:len(work)]
             safe, unsafe = self._lookup(br)
             for m in np.nonzero(safe)[0]:
                 tree.value[int(br.node[m])] = _SAFE
             for m in np.nonzero(unsafe)[0]:
                 tree.value[int(br.node[m])] = _UNSAFE
             br = br.take(np.nonzero(~(safe | unsafe))[0])
+            kept = self._kept_on_circles(br)
+            for m in np.nonzero(kept)[0]:
+                tree.value[int(br.node[m])] = _SAFE
+            br = br.take(np.nonzero(~kept)[0])
             br = self._cycles(tree, br, seen)
             if not len(br):
                 break
@@ -2017,6 +2190,7 @@ class _Follower:
                                          {f: getattr(sub, f) for f in _EXTRA_FIELDS}, SIDES[a])
                     cands, code, nb, hidx, h_lo, h_hi = _drop_ruled_out(circ, cands, code, nb, hidx, h_lo, h_hi)
                     self._exact_state(cands, k, code, hidx, h_lo, h_hi, circ, SIDES[a], sub, heads, steps)
+                    cands, code, nb, hidx, h_lo, h_hi = self._on_side(cands, code, nb, hidx, h_lo, h_hi, circ)
                     nxt.append(self._expand(tree, sub.node, cands, code, nb, hidx, h_lo, h_hi, or_rows, circ))
             br = _Branches.make([{f: getattr(b, f) for f in _Branches.FIELDS} for b in nxt])
             if len(br):
@@ -2044,7 +2218,8 @@ class _Follower:
         self.follow(tree, br, max_crossings)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
-    def classify_sets(self, bids, s_lo, s_hi, h_lo, h_hi, hidx, max_crossings: int) -> np.ndarray:
+    def classify_sets(self, bids, s_lo, s_hi, h_lo, h_hi, hidx, max_crossings: int,
+                      work: np.ndarray | None = None) -> np.ndarray:
         """Verdict codes of sets of border configurations: on directed border ``bids[m]``, the box
         ``[s_lo, s_hi] x [h_lo, h_hi]`` (radians, in the side's heading range) of headings off the
         border's exact-heading lines where ``hidx[m] < 0``, else the segment ``[s_lo, s_hi]`` of the
@@ -2056,7 +2231,8 @@ class _Follower:
         unknowns are the configuration's own position on a line), so the argument of
         :meth:`_cycles` holds configuration by configuration.  A set on a border whose cell behind
         is the obstacle or the geofence, or that reaches an end of the border at a vertex of one,
-        touches it at time 0: "unsafe".  Only "safe" is used (by :func:`verify`)."""
+        touches it at time 0: "unsafe".  Only "safe" is used (by :func:`verify`).  ``work``: see
+        :meth:`follow` (one entry per set)."""
         L = self.L
         n = len(bids)
         tree = _Tree(n)
@@ -2072,7 +2248,7 @@ class _Follower:
         num = hidx[go] < 0
         br = _Branches(go, bids[go], s_lo[go], s_hi[go], np.where(num, np.asarray(h_lo, dtype=float)[go], np.nan),
                        np.where(num, np.asarray(h_hi, dtype=float)[go], np.nan), hidx[go], **_no_circles(len(go)))
-        self.follow(tree, br, max_crossings)
+        self.follow(tree, br, max_crossings, work)
         return np.array([tree.evaluate(r) for r in range(n)], dtype=np.int64)
 
     def classify(self, points: np.ndarray, max_crossings: int) -> np.ndarray:
@@ -2618,11 +2794,19 @@ WITNESS_MORE_BACKUPS = 128
 #: and segments on the borders out of them are tried; each box is followed as its parts after
 #: BOX_PROOF_FIRST levels of subdivision (a box into 2 x 2, a segment into 2 per level), a part left
 #: undecided is split again, down to BOX_PROOF_DEPTH levels; each set for at most BOX_PROOF_CROSSINGS
-#: crossings (a set that closes a loop does so within a few laps)
+#: crossings (a set that closes a loop does so within a few laps).  Cells with more sets, up to
+#: BOX_PROOF_LARGE, are tried with their sets as they are (no first subdivision), within a budget of
+#: work (see _box_proofs): where the outer set spreads along trajectories that loop (circles the
+#: policy keeps, :meth:`_Follower.invariant_circle`), the sets are decided whole and cheaply
 BOX_PROOF_CELL_SETS = 64
 BOX_PROOF_FIRST = 2
 BOX_PROOF_DEPTH = 4
 BOX_PROOF_CROSSINGS = 32
+BOX_PROOF_LARGE = 16384
+BOX_PROOF_LARGE_WORK = 100_000
+BOX_PROOF_LARGE_CHUNK = 512
+BOX_PROOF_LARGE_PROBE = 8
+BOX_PROOF_LARGE_STEPS = 16
 _MIN_CHUNK_SETS = 256
 
 
@@ -2670,11 +2854,13 @@ def _box_proofs(L: _Layout, P: _Propagator, F: "_Follower", cells: list[int], ma
     stays in it, leaves into a goal or off the map under "exit", or crosses a border out of it at a
     configuration that lies in no outer box (safe: the outer set encloses ``B_b``) or in a set proved
     safe.  Where this succeeds, the outer set was larger than ``B_b`` by its halo: boxes of the grid
-    that only touch ``B_b``'s boundary, or whose images were rounded outward into it.  Cells with an
-    inner box on such a border (part of ``B_b`` there is proved) are not tried.
+    that only touch ``B_b``'s boundary, or whose images were rounded outward into it, or a spread
+    along loops that the box lattice cannot separate from the trajectories next to them.  Cells with
+    an inner box on such a border (part of ``B_b`` there is proved) are not tried.
     """
     crossings = min(max_crossings, BOX_PROOF_CROSSINGS)
-    todo = {}
+    todo: dict[int, tuple[np.ndarray, int]] = {}  # per cell: its open sets and their level
+    large = []
     for k in cells:
         if L.touches[k]:
             continue
@@ -2683,38 +2869,85 @@ def _box_proofs(L: _Layout, P: _Propagator, F: "_Follower", cells: list[int], ma
             continue
         rows = _border_sets_out(L, P, k)
         if len(rows) > BOX_PROOF_CELL_SETS:
+            if len(rows) <= BOX_PROOF_LARGE:
+                large.append((len(rows), k, rows))
             continue
         for _ in range(BOX_PROOF_FIRST):
             rows = _split_sets(rows)
-        todo[k] = rows
+        todo[k] = (rows, BOX_PROOF_FIRST)
     tried = len(todo)
     proved: set[int] = set()
     followed = 0
-    for level in range(BOX_PROOF_FIRST, BOX_PROOF_DEPTH + 1):
-        proved |= {k for k in todo if not len(todo[k])}
-        live = [k for k in todo if len(todo[k])]
-        if not live:
-            break
-        rows = np.concatenate([todo[k] for k in live])
-        owner = np.concatenate([np.full(len(todo[k]), k) for k in live])
+    rnd = 0
+    spent = 0  # work on the large cells (branches stepped, :meth:`_Follower.follow`)
+
+    def run(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nonlocal followed, rnd
+        rnd += 1
         if progress:
-            progress(f"prove cells (level {level})", 0, len(rows))
-        codes = np.asarray(_interleaved(P, rows, workers, _MIN_CHUNK_SETS, lambda r: _classify_set_rows(F, r, crossings),
-                                        functools.partial(_pool_classify_sets, max_crossings=crossings)), dtype=np.int64)
+            progress(f"prove cells (round {rnd})", 0, len(rows))
+        out = np.asarray(_interleaved(P, rows, workers, _MIN_CHUNK_SETS, lambda r: _classify_set_rows(F, r, crossings),
+                                      functools.partial(_pool_classify_sets, max_crossings=crossings)),
+                         dtype=np.int64).reshape(-1, 2)
         followed += len(rows)
         if progress:
-            progress(f"prove cells (level {level})", len(rows), len(rows))
+            progress(f"prove cells (round {rnd})", len(rows), len(rows))
+        return out[:, 0], out[:, 1]
+
+    # the large cells, fewest sets first, their sets whole, in an order spread over the borders: first
+    # BOX_PROOF_LARGE_PROBE of them, then BOX_PROOF_LARGE_CHUNK at a time; a cell is given up at a set
+    # proved unsafe, when most sets followed so far stay open, when its sets so far cost more than
+    # BOX_PROOF_LARGE_STEPS branch steps each on average, or once the work on large cells exceeds
+    # BOX_PROOF_LARGE_WORK (the sets that loops decide close within a few steps; long chains of
+    # outer boxes cost a hundred and more, and are seldom decided)
+    pending: dict[int, list] = {}  # per large cell: its sets in spread order, next index, work, open sets
+    for n, k, rows in sorted(large, key=lambda t: (t[0], t[1])):
+        pending[k] = [rows[np.argsort((np.arange(n) * 0.6180339887498949) % 1.0, kind="stable")], 0, 0, []]
+    tried += len(pending)
+    while pending and spent < BOX_PROOF_LARGE_WORK:
+        take = {}
+        for k, (rows, pos, _, _) in pending.items():
+            take[k] = (pos, min(len(rows), pos + (BOX_PROOF_LARGE_PROBE if pos == 0 else BOX_PROOF_LARGE_CHUNK)))
+        batch = np.concatenate([pending[k][0][a:b] for k, (a, b) in take.items()])
+        owner = np.concatenate([np.full(b - a, k) for k, (a, b) in take.items()])
+        codes, work = run(batch)
+        spent += int(work.sum())
+        for k, (a, b) in take.items():
+            sel = owner == k
+            st_ = pending[k]
+            st_[1] = b
+            st_[2] += int(work[sel].sum())
+            st_[3].append(batch[sel][codes[sel] != _SAFE])
+            n_open = sum(len(v) for v in st_[3])
+            if (codes[sel] == _UNSAFE).any() or 2 * n_open > b or st_[2] > BOX_PROOF_LARGE_STEPS * b:
+                del pending[k]  # given up
+            elif b == len(st_[0]):
+                del pending[k]
+                rest = np.concatenate(st_[3])
+                todo[k] = (_split_sets(rest) if len(rest) else rest, BOX_PROOF_DEPTH)  # one split more
+    while True:
+        proved |= {k for k in todo if not len(todo[k][0])}
+        live = [k for k in todo if len(todo[k][0])]
+        if not live:
+            break
+        rows = np.concatenate([todo[k][0] for k in live])
+        owner = np.concatenate([np.full(len(todo[k][0]), k) for k in live])
+        codes, _ = run(rows)
         nxt = {}
         for k in live:
             sel = owner == k
             left = codes[sel] != _SAFE
-            if (codes[sel] == _UNSAFE).any() or level == BOX_PROOF_DEPTH or 2 * left.sum() > len(left):
+            level = todo[k][1]
+            if not left.any():
+                proved.add(k)
+                continue
+            if (codes[sel] == _UNSAFE).any() or level >= BOX_PROOF_DEPTH or 2 * left.sum() > len(left):
                 # a set proved unsafe, no level left, or most parts still open (finer parts rarely
                 # help then: the sets meet B_b, or a measure-zero event): the cell stays undecided
                 continue
-            nxt[k] = _split_sets(rows[sel][left])
+            nxt[k] = (_split_sets(rows[sel][left]), level + 1)
         todo = nxt
-    proved |= {k for k in todo if not len(todo[k])}
+    proved |= {k for k in todo if not len(todo[k][0])}
     return proved, {"box_proof_cells": tried, "box_proof_proved": len(proved), "box_proof_sets": followed}
 
 

@@ -19,6 +19,10 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
+
+#: the source tree this script belongs to: "this" runs there
+ROOT = str(Path(__file__).resolve().parents[1])
 
 CHILD = r"""
 import json, resource, sys, time
@@ -56,8 +60,10 @@ def main(argv):
                 env = dict(os.environ)
                 if tree:
                     env["PYTHONPATH"] = tree + os.pathsep + env.get("PYTHONPATH", "")
+                # run in the tree itself: ``python -c`` puts the working directory first on sys.path,
+                # ahead of PYTHONPATH, so a child started in another checkout would import that one
                 out = subprocess.run([sys.executable, "-c", CHILD, str(n), w], capture_output=True, text=True,
-                                     check=True, env=env).stdout
+                                     check=True, env=env, cwd=tree or ROOT).stdout
                 r = json.loads(out.strip().splitlines()[-1])
                 first = first or r["seconds"]
                 print(f"{n:>3}x{n:<3} {r['free']:>6} {w:>7} {label:>8} {r['seconds']:>8.1f} {r['seconds'] / first:>6.2f} "

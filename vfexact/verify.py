@@ -1400,7 +1400,8 @@ class _Follower:
         Only branches that know a coordinate of their centre exactly are tried: the half-planes of
         the cells next to the centre meet in it, so a box of centres around a grid line or vertex
         fails where the exact centre on it succeeds, and trying every circle at every step costs
-        more than the rest of the follower (on the bundled 20 x 20 field, 15 times its time)."""
+        more than the rest of the run (on the bundled 20 x 20 field, 222 s against 88 s, for no
+        cell decided more)."""
         out = np.zeros(len(br), dtype=bool)
         for m in np.nonzero((br.g >= 0) & ((br.qcx >= 0) | (br.qcy >= 0)))[0].tolist():
             cx = self._centre_box(int(br.qcx[m]), float(br.cx_lo[m]), float(br.cx_hi[m]))

@@ -239,8 +239,7 @@ def test_chords_only_where_the_command_points_out(side):
             s = rng.random(len(th)) * 10
             out = CellMap(10, r, cmd, tie="left").forward_batch(side, s, th)
             chord = (out["kind"] == "C") & (out["exit"] == side.value)
-            possible = E._chord_possible(T, side, np.zeros(len(th), dtype=np.int64), T.ops.interval(th, th),
-                                         np.arange(len(th)))
+            possible = E._chord_possible(T, side, np.zeros(len(th), dtype=np.int64), th, th)
             assert not (chord & ~possible).any(), (cmd, r, np.degrees(th[chord & ~possible])[:5])
             if rule == E.CHORD_NONE:
                 assert not possible.any()

@@ -141,15 +141,17 @@ class CellTable:
         # (a chord), by the command's direction on that side (see _turn): CHORD_OUT the command points
         # out through it; CHORD_NONE strictly in; CHORD_AT_LO / CHORD_AT_HI along it, at the low or
         # the high end of the side's heading range
+        # ``side_rad``: the upper bound of the range's low end and the lower bound of its high end, in
+        # radians (a heading box beyond them certainly excludes that end)
         self.chord_rule: dict[Side, np.ndarray] = {}
-        self.side_rad: dict[Side, tuple[float, float, float, float]] = {}
+        self.side_rad: dict[Side, tuple[float, float]] = {}
         for side in SIDES:
             lo, hi = HEADING_RANGE_DEG[side]
             self.chord_rule[side] = np.array([CHORD_NONE if lo < c < hi else CHORD_AT_LO if c == lo
                                               else CHORD_AT_HI if c == hi else CHORD_OUT
                                               for c in self.cmd_on_side[side]], dtype=np.int64)
-            (lo_a, lo_b), (hi_a, hi_b) = (ops.bounds(_deg_enclosure(ops, [Fraction(v)])) for v in (lo, hi))
-            self.side_rad[side] = (float(np.min(lo_a)), float(np.max(lo_b)), float(np.min(hi_a)), float(np.max(hi_b)))
+            (_, lo_b), (hi_a, _) = (ops.bounds(_deg_enclosure(ops, [Fraction(v)])) for v in (lo, hi))
+            self.side_rad[side] = (float(np.max(lo_b)), float(np.min(hi_a)))
 
     def turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
         """Turn codes for an exact heading (degrees) in cell ``k``: straight, one turn, or both at a tie."""
@@ -678,7 +680,8 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, key
             continue
         idx = np.nonzero(m)[0]
         if A == side.value:
-            idx = idx[_chord_possible(T, side, k[idx], th, idx)]
+            t_lo, t_hi = (np.asarray(v, dtype=float)[idx] for v in T.ops.bounds(th))
+            idx = idx[_chord_possible(T, side, k[idx], t_lo, t_hi)]
             if not len(idx):
                 continue
         base = cond.yes[idx] & certain_base[idx]
@@ -691,9 +694,9 @@ def _turn(T: CellTable, side: Side, turn: str, rows, k, s, th, certain_base, key
     return out
 
 
-def _chord_possible(T: CellTable, side: Side, k, th, idx) -> np.ndarray:
-    """Per row ``idx``: whether a turn entered across ``side`` with a heading of ``th[idx]`` may leave
-    through ``side`` again before it completes (a chord).
+def _chord_possible(T: CellTable, side: Side, k, t_lo, t_hi) -> np.ndarray:
+    """Per row: whether a turn entered across ``side`` into cell ``k`` with a heading in
+    ``[t_lo, t_hi]`` (radians) may leave through ``side`` again before it completes (a chord).
 
     A turn sweeps the headings from the entry heading to the command the short way.  When the command
     points into the cell (strictly inside the side's heading range), both ends lie in that range, so
@@ -702,8 +705,7 @@ def _chord_possible(T: CellTable, side: Side, k, th, idx) -> np.ndarray:
     but the opposite one along the side, the tie, whose turn may sweep outward; it holds where the
     heading box excludes that end of the range.  A chord needs a command that points out."""
     rule = T.chord_rule[side][k]
-    t_lo, t_hi = (np.asarray(v, dtype=float)[idx] for v in T.ops.bounds(th))
-    _, lo_hi, hi_lo, _ = T.side_rad[side]
+    lo_hi, hi_lo = T.side_rad[side]
     never = (rule == CHORD_NONE) | ((rule == CHORD_AT_LO) & (t_hi < hi_lo)) | ((rule == CHORD_AT_HI) & (t_lo > lo_hi))
     return ~never
 

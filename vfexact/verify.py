@@ -1213,9 +1213,10 @@ class _Follower:
         self._hv: list[Fraction] = []  # exact headings of branches off the exact-heading lines (qh)
         self._hi: dict[Fraction, int] = {}
         self._hv_enc: list[tuple[float, float]] = []  # their radian enclosures
-        # which exact-heading lines are on an axis (0, 90, 180, 270 degrees), per border and index
+        # the commands' (cos, sin) as rational intervals, and the verdicts of invariant_circle
         self._cmd_vec: dict = {}
         self._inv_cache: dict = {}
+        # which exact-heading lines are on an axis (0, 90, 180, 270 degrees), per border and index
         self._head_axis = np.zeros((self.L.nb, 2), dtype=bool)
         for bid, hs in enumerate(self.L.heads):
             for h, q in enumerate(hs):
@@ -1280,17 +1281,14 @@ class _Follower:
         outward-rounded enclosures."""
         hit = self._cmd_vec.get(k)
         if hit is None:
-            q = self.L.T.theta_c[k]
-            axis = {0: (1, 0), 90: (0, 1), 180: (-1, 0), 270: (0, -1)}
-            if q in axis:
-                c, s_ = (Fraction(v) for v in axis[q])
+            T = self.L.T
+            if T.theta_c[k] % 90 == 0:  # on an axis: (cos, sin) are the signs the table holds
+                c, s_ = (Fraction(int(v)) for v in T.ray_sign[k])
                 hit = ((c, c), (s_, s_))
             else:
-                ops = self.L.T.ops
-                th = E._deg_enclosure(ops, [q])
-                (c0, c1), (s0, s1) = (tuple(Fraction(float(np.min(b)) if n == 0 else float(np.max(b)))
-                                            for n, b in enumerate(ops.bounds(f(th)))) for f in (ops.cos, ops.sin))
-                hit = ((c0, c1), (s0, s1))
+                th = E._deg_enclosure(T.ops, [T.theta_c[k]])
+                hit = tuple((Fraction(float(np.min(lo))), Fraction(float(np.max(hi))))
+                            for lo, hi in (T.ops.bounds(f(th)) for f in (T.ops.cos, T.ops.sin)))
             self._cmd_vec[k] = hit
         return hit
 

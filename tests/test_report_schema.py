@@ -111,6 +111,10 @@ def test_every_documented_field_occurs_or_is_optional(reports):
 def test_optional_fields_only_with_a_scenario_path(results, reports, tmp_path):
     rows, _ = documented()
     optional = {p for p, cells in rows.items() if is_optional(cells)}
+    # the keys of a run stopped at its budget (tests/test_budget.py) are the other optional ones
+    stopped = {f"summary.stopped.{k}" for k in ("reason", "stage", "seconds", "memory_mb")}
+    assert stopped <= optional
+    optional -= stopped
     assert optional == {"scenario.file", "scenario.file_sha256"}
     res = results["corridor"]
     target = tmp_path / "no-path.json"

@@ -37,6 +37,7 @@ __all__ = ["main", "build_parser", "render_map"]
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_STOPPED = 3  # verify reached its time or memory budget: the report is partial
 
 # Numbers on the command line are decimals; more digits than this after the
 # point (or an exponent this large) is refused rather than expanded exactly.
@@ -81,6 +82,17 @@ def _int_at_least(low: int, what: str):
 
 
 _positive_int = _int_at_least(1, "a positive integer")
+
+
+def _positive_number(text: str) -> float:
+    """A finite number > 0 (seconds, megabytes)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (0 < value < math.inf):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
 _non_negative_int = _int_at_least(0, "a non-negative integer")
 _digits = _int_at_least(10, "an integer >= 10")
 
@@ -107,7 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
             "which configurations (x, y, heading) following a grid of commanded headings "
             "can reach restricted airspace."
         ),
-        epilog="Exit status: 0 on success, 2 on bad input (the message says what and where).",
+        epilog="Exit status: 0 on success, 2 on bad input (the message says what and where), 3 when verify "
+               "stopped at its --max-seconds or --max-memory budget (its report is partial).",
     )
     parser.add_argument("--version", action="version", version=f"vfexact {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
@@ -205,6 +218,12 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                      help="processes for the propagation and the samples (default: $VFEXACT_WORKERS, else "
                           "every usable CPU on maps of 150 free cells or more); the report does not depend on it")
+    ver.add_argument("--max-seconds", type=_positive_number, default=3600.0, metavar="S",
+                     help="wall-time budget of the verification (default 3600); a run that reaches it stops "
+                          "cleanly, writes a partial report in which every cell it did not decide is undecided, "
+                          "and exits with status 3")
+    ver.add_argument("--max-memory", type=_positive_number, default=8000.0, metavar="MB",
+                     help="resident-memory budget per process in MB (default 8000); as --max-seconds")
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
 
@@ -463,7 +482,7 @@ def run_verify(scenario: Scenario, tol: float | None, *, label: str, quiet: bool
 
 def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     scenario = load_scenario(args.scenario)
-    kw: dict[str, Any] = {"seed": args.seed}
+    kw: dict[str, Any] = {"seed": args.seed, "max_seconds": args.max_seconds, "max_memory_mb": args.max_memory}
     if args.samples is not None:
         kw["samples_per_cell"] = args.samples
     outdir = Path(args.out)
@@ -487,6 +506,10 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
                                     progress=lambda stage, done, total: update(done, total)))
     out.write(_verify_text(args.scenario, scenario, res, str(report), html, mc))
+    if res.stopped is not None:
+        err.write(f"vfexact verify: {res.stopped_message}; the report is partial (every cell not decided is "
+                  f"undecided)\n")
+        return EXIT_STOPPED
     if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
         return 1
     return EXIT_OK

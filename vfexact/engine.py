@@ -891,14 +891,16 @@ def interior_candidates(T: CellTable, k, x, y, theta, x_hi=None, y_hi=None) -> t
                 tie_rows[code].append(r)
     undecided |= ~(left | right) & ~exact_zero
     for code, mask in ((TURN_L, left), (TURN_R, right)):
-        idx = np.nonzero(mask)[0]
-        idx = np.concatenate([idx, np.array(tie_rows[code], dtype=np.int64)]).astype(np.int64)
-        if not len(idx):
-            continue
         sigma = 1.0 if code == TURN_L else -1.0
-        parts_c, und = _interior_turn(T, code, sigma, rows[idx], k[idx], xv[idx], yv[idx], th[idx], e[idx])
-        parts += parts_c
-        undecided[idx[und]] = True
+        # a tie turns by exactly pi either way; the wrapped error is pi or -pi, right for one turn only
+        tie_idx = np.array(tie_rows[code], dtype=np.int64)
+        for idx, err in ((np.nonzero(mask)[0], None), (tie_idx, ops.pi * sigma)):
+            if not len(idx):
+                continue
+            e_idx = e[idx] if err is None else ops.value(np.zeros(len(idx))) + err
+            parts_c, und = _interior_turn(T, code, sigma, rows[idx], k[idx], xv[idx], yv[idx], th[idx], e_idx)
+            parts += parts_c
+            undecided[idx[und]] = True
     if straight_rows:
         idx = np.array(straight_rows, dtype=np.int64)
         parts += _straight(T, rows[idx], k[idx], xv[idx], yv[idx], None, np.ones(len(idx), dtype=bool))

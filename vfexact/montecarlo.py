@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import InputError
 from .scenario import Scenario
-from .vecsim import BUDGET, OBSTACLE, _tables, run
+from .vecsim import BUDGET, OBSTACLE, build_tables, run
 
 __all__ = ["MonteCarloResult", "montecarlo", "cell_samples"]
 
@@ -67,6 +67,9 @@ class MonteCarloResult:
     evidence: dict[tuple[int, int], tuple[float, float, float]]
     seconds: float
     trajectories: int = field(default=0)
+    # how the vectorised engine compared exact headings (vecsim: "int64", or "python-int" when the
+    # commands have too many decimal places for 64-bit integers)
+    exact_arithmetic: str = field(default="int64")
 
     def unsafe_cells(self) -> list[tuple[int, int]]:
         """Cells with at least one unsafe sample, as ``(i, j)`` in row order from the south-west."""
@@ -113,6 +116,7 @@ class MonteCarloResult:
             "max_steps": self.max_steps,
             "free_cells": int(self.free.sum()),
             "trajectories": self.trajectories,
+            "exact_arithmetic": self.exact_arithmetic,
             "unsafe_cells": [list(c) for c in self.unsafe_cells()],
             "cells": cells,
         }
@@ -153,7 +157,7 @@ def montecarlo(
     _require_int("seed", seed, 0, "a non-negative integer")
     _require_int("max_steps", max_steps, 1, "a positive integer")
     t0 = time.perf_counter()
-    tb = _tables(scenario)
+    tb = build_tables(scenario)
     cells = scenario.free_cells()
     n = samples_per_cell
     total = len(cells) * n
@@ -185,5 +189,5 @@ def montecarlo(
     seconds = time.perf_counter() - t0
     return MonteCarloResult(
         scenario.name, scenario.nx, scenario.ny, n, seed, max_steps, free, unsafe, budget,
-        evidence, seconds, trajectories=total,
+        evidence, seconds, trajectories=total, exact_arithmetic=tb.exact_arithmetic,
     )

@@ -528,14 +528,14 @@ class _Mapper:
     """Maps border samples through their cells: terminal-unsafe samples and edges to exit bins."""
 
     def __init__(self, sc: Scenario, L: _Layout, n_s: int, n_t: int, m: int):
-        from .vecsim import _tables
+        from .vecsim import build_tables
 
         self.sc, self.L = sc, L
         self.n_s, self.n_t, self.m = n_s, n_t, m
         self.nbin = n_s * n_t
         self.d = float(sc.d)
         self.r = float(sc.r)
-        self.tb = _tables(sc)
+        self.tb = build_tables(sc)
         self.outside_obstacle = sc.outside is Outside.OBSTACLE
         # index grid of free cells, padded by one so that neighbours off the map look up -1
         self.kgrid = np.full((sc.nx + 2, sc.ny + 2), -1, dtype=np.int64)

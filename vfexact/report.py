@@ -272,7 +272,8 @@ def _inputs_section(result, scenario_path, mc, json_path) -> str:
     ]
     if mc is not None:
         rows.append(("Monte Carlo", f"{mc.samples_per_cell} samples per free cell, seed {mc.seed}, "
-                                    f"at most {mc.max_steps} cell passages each, {mc.trajectories} trajectories"))
+                                    f"at most {mc.max_steps} cell passages each, {mc.trajectories} trajectories; "
+                                    f"exact headings compared as {mc.exact_arithmetic} integers"))
     out = '<h3 id="inputs">Inputs</h3>\n' + _kv(rows, id="inputs-table")
     if json_path is not None:
         jp = Path(json_path)

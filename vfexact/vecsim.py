@@ -28,7 +28,7 @@ import numpy as np
 from .scenario import CellKind, Outside, Scenario, Tie
 from .sim import Outcome, _FloatOps, deg_to_rad, exact_sincos, simulate
 
-__all__ = ["run", "CODES"]
+__all__ = ["run", "CODES", "build_tables", "Tables"]
 
 ACTIVE, OBSTACLE, GOAL, EXIT, LOOP, BUDGET, FALLBACK = range(7)
 CODES = {OBSTACLE: Outcome.OBSTACLE, GOAL: Outcome.GOAL, EXIT: Outcome.EXIT, LOOP: Outcome.LOOP, BUDGET: Outcome.BUDGET}
@@ -48,19 +48,25 @@ def _mod2pi(x: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class _Tables:
+class Tables:
     kind: np.ndarray  # (nx+2, ny+2) padded kinds
     cmd: np.ndarray  # (nx+2, ny+2) command index (-1 where not free)
     cmd_rad: np.ndarray  # (K,)
     cmd_sin: np.ndarray
     cmd_cos: np.ndarray
-    cmd_int: np.ndarray  # (K,) int64: command in degrees times den, exactly
+    cmd_int: np.ndarray  # (K,) command in degrees times den, exactly: int64, or Python ints (object)
     den: int  # common denominator of the commands (degrees)
     refl_v: np.ndarray  # (K,) index of 180 - heading
     refl_h: np.ndarray  # (K,) index of -heading
 
+    @property
+    def exact_arithmetic(self) -> str:
+        """How exact headings are compared: ``"int64"``, or ``"python-int"`` when the commands'
+        common denominator is too large for 64-bit integers (many decimal places; slower, as exact)."""
+        return "python-int" if self.cmd_int.dtype == object else "int64"
 
-def _tables(sc: Scenario) -> _Tables:
+
+def build_tables(sc: Scenario) -> Tables:
     # The exact headings a trajectory can carry: the commands (after a completed
     # turn) and their reflections in the grid lines (a chord back through the
     # entry side reflects an exact heading exactly): theta, -theta, 180 -/+ theta.
@@ -89,12 +95,11 @@ def _tables(sc: Scenario) -> _Tables:
     den = 1
     for q in cmds:
         den = den * q.denominator // math.gcd(den, q.denominator)
-    if 720 * den >= 2**53:
-        raise ValueError("commanded headings have too many decimal places for the vectorised engine")
-    cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64)
+    # beyond 64-bit integers (headings with many decimal places) the same integers are Python ints
+    cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64 if 720 * den < 2**53 else object)
     refl_v = np.array([index[(180 - q) % 360] for q in cmds], dtype=np.int64)  # in a vertical line
     refl_h = np.array([index[(-q) % 360] for q in cmds], dtype=np.int64)  # in a horizontal line
-    return _Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
+    return Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
 
 
 class _Rows:
@@ -199,7 +204,7 @@ _OUT_DI = np.array([-1, 1, 0, 0])
 _OUT_DJ = np.array([0, 0, -1, 1])
 
 
-def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obstacle: bool, max_steps: int):
+def _step(rows: _Rows, tb: Tables, sc_tie: Tie, d: float, r: float, outside_obstacle: bool, max_steps: int):
     """Advance every row by one cell passage.  Returns (rows, codes)."""
     n = len(rows)
     cidx = tb.cmd[rows.ci + 1, rows.cj + 1]
@@ -212,7 +217,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         full, half = 360 * tb.den, 180 * tb.den
         e = (tb.cmd_int[cidx[ex_rows]] - tb.cmd_int[rows.hk[ex_rows]]) % full
         e = np.where(e > half, e - full, e)
-        sigma[ex_rows] = np.where(e == half, 1, np.sign(e)).astype(np.int8)
+        sigma[ex_rows] = np.where(e == half, 1, np.where(e > 0, 1, np.where(e < 0, -1, 0))).astype(np.int8)
         # same float as sim: float(Fraction(|e|, den)) * pi / 180
         amount[ex_rows] = np.where(e == half, PI, (np.abs(e) / tb.den) * PI / 180.0)
         tie[ex_rows] = e == half
@@ -286,7 +291,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
         if chord.any():
             full = 360 * tb.den
             h_int = tb.cmd_int[rows.hk[tu]]
-            low = np.array([-90, 90, 0, 180])[aside] * tb.den
+            low = np.array([-90, 90, 0, 180], dtype=tb.cmd_int.dtype)[aside] * tb.den
             u = (h_int - low) % full
             a_int = np.where(sg > 0, 2 * (180 * tb.den - u), 2 * u)
             kc0 = tb.cmd[rows.ci[tu] + 1, rows.cj[tu] + 1]
@@ -374,7 +379,7 @@ def run(
     *,
     max_steps: int = 10_000,
     max_branches: int = 64,
-    tables: _Tables | None = None,
+    tables: Tables | None = None,
 ) -> np.ndarray:
     """Outcome code for each start ``(x, y, θ)`` (global metres, radians) in cell ``(i, j)``.
 
@@ -384,7 +389,7 @@ def run(
     exceed ``max_branches`` is ``BUDGET``.  Starts that meet a measure-zero
     event are re-run with the reference simulator :func:`vfexact.sim.simulate`.
     """
-    tb = tables if tables is not None else _tables(scenario)
+    tb = tables if tables is not None else build_tables(scenario)
     d = float(scenario.d)
     r = float(scenario.r)
     n0 = len(x)

@@ -78,6 +78,7 @@ import numpy as np
 
 from . import engine as E
 from .errors import InputError
+from .budget import Budget
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
 
@@ -107,7 +108,9 @@ class VerifySettings:
     before it answers "undecided".  ``samples_per_cell``: uniform samples per
     free cell for the unsafe-fraction estimate and the witness search
     (reproducible from ``seed``).  ``confidence``: of the unsafe-fraction
-    bounds (Clopper–Pearson).
+    bounds (Clopper–Pearson).  ``max_seconds`` (wall time) and ``max_memory_mb`` (resident memory of
+    each process, MB): budgets of the run (``None``: unbounded); a run that reaches one stops cleanly
+    and reports what it has proved so far (:attr:`VerifyResult.stopped`), leaving the rest undecided.
     """
 
     s_boxes: int = 32
@@ -118,6 +121,8 @@ class VerifySettings:
     samples_per_cell: int = 256
     seed: int = 0
     confidence: float = 0.99
+    max_seconds: float | None = 3600.0
+    max_memory_mb: float | None = 8000.0
 
     def __post_init__(self):
         for name in ("s_boxes", "heading_boxes", "line_boxes", "image_split", "max_crossings"):
@@ -128,6 +133,10 @@ class VerifySettings:
             raise InputError(f"samples_per_cell must be a non-negative integer, got {self.samples_per_cell!r}")
         if not (0 < self.confidence < 1):
             raise InputError(f"confidence must lie in (0, 1), got {self.confidence!r}")
+        for name in ("max_seconds", "max_memory_mb"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < math.inf):
+                raise InputError(f"{name} must be a positive number or None, got {v!r}")
 
     @classmethod
     def from_tolerance(cls, tol: float, **kw) -> "VerifySettings":
@@ -562,7 +571,7 @@ def _pool_classify_sets(rows, max_crossings: int):
 
 
 class _Propagator:
-    def __init__(self, L: _Layout, progress: Callable | None = None):
+    def __init__(self, L: _Layout, progress: Callable | None = None, budget: Budget | None = None):
         self.L = L
         st = L.st
         self.S2o = np.zeros((L.nb, st.s_boxes, st.heading_boxes), dtype=bool)
@@ -587,6 +596,10 @@ class _Propagator:
         # boxes_mapped and candidates: filled in from the needed cells (mapped_stats)
         self.progress = progress
         self.pool: _Pool | None = None
+        # the run's budget (forked workers inherit it); False in complete once a propagation stopped
+        # at it before its fixed point
+        self.budget = budget if budget is not None else Budget(None, None)
+        self.complete = True
 
     # ---- images
     def ensure(self, cells: Iterable[int]):
@@ -898,6 +911,9 @@ class _Propagator:
         work = set(seeds)
         rounds = 0
         while work:
+            if self.budget.exceeded(f"propagation ({which})"):
+                self.complete = False  # the sets are not a fixed point: they prove nothing safe
+                break
             rounds += 1
             batch = sorted(work)
             work.clear()
@@ -2153,7 +2169,7 @@ class _Follower:
             br = self._cycles(tree, br, seen)
             if not len(br):
                 break
-            if steps >= max_crossings:
+            if steps >= max_crossings or self.P.budget.exceeded("following configurations"):
                 break  # leaves stay undecided
             steps += 1
             nxt = []
@@ -2323,7 +2339,15 @@ class _Follower:
             border["s_hi"].append(s_hi_)
             border["h_lo"].append(h_lo_)
             border["h_hi"].append(h_hi_)
-            border["hidx"].append(-1)
+            bid = border["bid"][-1]
+            # heading 0.0 is the one exact number of degrees a float in radians can state: decide the
+            # turn, the straight flight and the tie on it exactly (on the border's line, or as a heading
+            # known exactly off the lines)
+            q0 = normalise_on_side(side, Fraction(0)) if th == 0.0 else None
+            on_line = q0 is not None and q0 in self.L.heads[bid]
+            border["hidx"].append(self.L.heads[bid].index(q0) if on_line else -1)
+            border["qh"].append(self._intern_heading(q0, self._heading_enclosure(q0))
+                                if q0 is not None and not on_line else -1)
             border["qs"].append(self._intern((-1, Fraction(0), s_val)))
         starts = []
         rows = np.asarray(interior["row"], dtype=np.int64)
@@ -2467,6 +2491,9 @@ class VerifyResult:
         self._cells: dict[tuple[int, int], CellReport] = cells
         self.stats = stats
         self.inductive = inductive
+        # set by verify when the run reached its budget (BudgetStop) and the message that says so
+        self.stopped = None
+        self.stopped_message: str | None = None
 
     # -- verdicts
     def cell_status(self, i: int, j: int) -> str:
@@ -2566,7 +2593,8 @@ class VerifyResult:
                 "tie": Tie(sc.tie).value, "outside": Outside(sc.outside).value,
             },
             "settings": asdict(self.settings),
-            "summary": {**counts, "free_cells": len(self._cells), "inductive_check": self.inductive},
+            "summary": {**counts, "free_cells": len(self._cells), "inductive_check": self.inductive,
+                        "stopped": self.stopped.to_dict() if self.stopped is not None else None},
             "band": self.band(),
             "statistics": {k: v for k, v in self.stats.items() if k not in ("seconds", "scenario_sha256")},
             "cells": cells,
@@ -2903,7 +2931,7 @@ def _box_proofs(L: _Layout, P: _Propagator, F: "_Follower", cells: list[int], ma
     for n, k, rows in sorted(large, key=lambda t: (t[0], t[1])):
         pending[k] = [rows[np.argsort((np.arange(n) * 0.6180339887498949) % 1.0, kind="stable")], 0, 0, []]
     tried += len(pending)
-    while pending and spent < BOX_PROOF_LARGE_WORK:
+    while pending and spent < BOX_PROOF_LARGE_WORK and not P.budget.exceeded("box proofs"):
         take = {}
         for k, (rows, pos, _, _) in pending.items():
             take[k] = (pos, min(len(rows), pos + (BOX_PROOF_LARGE_PROBE if pos == 0 else BOX_PROOF_LARGE_CHUNK)))
@@ -2927,7 +2955,7 @@ def _box_proofs(L: _Layout, P: _Propagator, F: "_Follower", cells: list[int], ma
     while True:
         proved |= {k for k in todo if not len(todo[k][0])}
         live = [k for k in todo if len(todo[k][0])]
-        if not live:
+        if not live or P.budget.exceeded("box proofs"):
             break
         rows = np.concatenate([todo[k][0] for k in live])
         owner = np.concatenate([np.full(len(todo[k][0]), k) for k in live])
@@ -2986,18 +3014,30 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         if progress:
             progress(f"propagate ({which})", mapped, L.nc)
 
-    P = _Propagator(L, prog_prop)
+    budget = Budget(st.max_seconds, st.max_memory_mb)
+    P = _Propagator(L, prog_prop, budget)
     seeds = {k for k in range(L.nc) if L.touches[k]}
     n_workers = _resolve_workers(workers, L.nc)
     with _open_pool(P, n_workers) as P.pool:
         try:
             P.run("outer", seeds)
-            P.run("inner", seeds)
+            if P.complete:
+                P.run("inner", seeds)
         finally:
             P.pool = None
-    inductive = P.check_inductive()
-    if not inductive:  # pragma: no cover - a failure of the construction, never of the input
-        raise AssertionError("the outer sets are not inductive; refusing to report")
+    if P.complete:
+        inductive = P.check_inductive()
+        if not inductive:  # pragma: no cover - a failure of the construction, never of the input
+            raise AssertionError("the outer sets are not inductive; refusing to report")
+    else:
+        # stopped before the outer fixed point: its sets enclose nothing, so every border set is taken
+        # to be the whole border (nothing is safe by the sets; goals and exits still are); the inner
+        # sets are kept empty (an unfinished inner iteration would still be sound, but is not needed)
+        inductive = False
+        P.S2o[:] = True
+        P.S1o[:] = True
+        P.S2i[:] = False
+        P.S1i[:] = False
     t_prop = time.perf_counter() - t0
     F = _Follower(P)
     T = L.T
@@ -3055,7 +3095,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
                 per_cell[k].append(job)
         for t in range(limit):
             wave = [c[t] for c in per_cell.values() if len(c) > t and c[0][0] not in witnesses]
-            if not wave:
+            if not wave or budget.exceeded("witnesses"):
                 break
             for (k, x, y, th, exact, on_border), traj in zip(wave, _simulate_parallel(P, wave, n_workers)):
                 i, j = T.cells[k]
@@ -3074,7 +3114,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     take_interior(pts, pcell, codes)
     # stage 2: outer boxes of the cell's exits (backed up inside) and of its entries (border configurations)
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
-    if need:
+    if need and not budget.exceeded("witnesses"):
         p2, c2 = _outer_backup_points(L, P, need)
         b_bid, b_s, b_th, b_h, b_cell = [], [], [], [], []
         for k in need:
@@ -3099,7 +3139,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
             confirm_first(jobs)
     # stage 3: more uniform samples where no witness is known yet
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
-    if need and st.samples_per_cell:
+    if need and st.samples_per_cell and not budget.exceeded("witnesses"):
         extra, ecell = [], []
         for k in need:
             i, j = T.cells[k]
@@ -3113,13 +3153,14 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     # stage 3b: more outer boxes backed up where no witness is known yet (the unsafe part of a cell may
     # be a thin sliver along a border that a spread of a few boxes misses)
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]
-    if need:
+    if need and not budget.exceeded("witnesses"):
         p3, c3 = _outer_backup_points(L, P, need, WITNESS_MORE_BACKUPS)
         if len(p3):
             take_interior(p3, c3, _classify_parallel(P, F, p3, st.max_crossings, n_workers))
     # stage 4: the cells still without a witness, proved safe by following their exits' outer boxes
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses and int(k) not in unconfirmed]
-    proved, box_stats = _box_proofs(L, P, F, need, st.max_crossings, n_workers, progress) if need else (set(), {})
+    proved, box_stats = (_box_proofs(L, P, F, need, st.max_crossings, n_workers, progress)
+                         if need and not budget.exceeded("box proofs") else (set(), {}))
     if proved:
         P.proved[sorted(proved)] = True
         # the samples in a proved cell are safe (their paths start inside it)
@@ -3150,6 +3191,8 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
             status = "undecided"
             reason = ("the outer set meets a border leading out of the cell, and no witness was found"
                       if wit is None else "a certified witness was not confirmed by the 50-digit simulator")
+            if budget.stop is not None:
+                reason = f"the run {budget.message()}, before it decided the cell"
         cells[(i, j)] = CellReport((i, j), status, reason, frac, samples, wit)
     stats = dict(P.stats)
     stats.update(P.mapped_stats())
@@ -3165,4 +3208,6 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     })
     res = VerifyResult(scenario, st, L, P, cells, stats, inductive)
     res.seconds = {"propagation": t_prop, "total": time.perf_counter() - t0}
+    res.stopped = budget.stop
+    res.stopped_message = budget.message()
     return res

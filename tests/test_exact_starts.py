@@ -67,3 +67,24 @@ def test_a_tie_at_the_start_is_an_or_of_both_turns():
     res_r = verify(sc_r, VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=0))
     assert simulate(sc_r, 5.0, 5.0, 0.0).outcome is Outcome.EXIT
     assert list(res_r.classify([(5.0, 5.0, 0.0)])) == ["safe"]
+
+
+# a vortex map with 30-digit commands; at heading 0.0 the cell (1, 7) commanding 300.79 degrees turns
+# right by 59.2 degrees (not a tie): one start leaves the map across E, one reaches the obstacle (1, 5)
+VORTEX = ('{"vfexact": 1, "name": "vortex-d30", "cell_size": 1, "turn_radius": 0.53, "tie": "right", '
+          '"outside": "exit", "rows": [[0, 300.788490109220446896620373652533], '
+          '[235.246321878941788690599819442229, 260.600032922261413908936819764817], '
+          '[194.435103948649845848755199063330, "#"], [188.044041068923444820114156786309, 180], '
+          '[185.563061561844168232466596845267, 202.205641056076836840865678198509], '
+          '[184.249573966637829436628112056273, 197.297461089797097621917383977704], '
+          '[183.437260007332315391461072217447, 194.129438587241475373168170494415], '
+          '[182.885441984904481230868946158920, 191.927879947427331889414546723479]]}')
+
+
+def test_heading_zero_without_a_tie_turns_by_its_error():
+    sc = loads_scenario(VORTEX)
+    res = verify(sc, VerifySettings(s_boxes=12, heading_boxes=12, line_boxes=48, samples_per_cell=0))
+    starts = [(1.1564373877055822, 7.999999999999, 0.0), (1.000000000001, 7.955463339906728, -0.0)]
+    truth = [simulate(sc, *p, digits=50).outcome for p in starts]
+    assert truth == [Outcome.EXIT, Outcome.OBSTACLE]
+    assert list(res.classify(starts)) == ["safe", "unsafe"]

@@ -265,3 +265,17 @@ def test_campus_monte_carlo_1000_misses_a_proved_unsafe_cell():
     recorded = json.loads((CAMPUS / "compare-mc" / "compare-mc.json").read_text())
     rec = next(r for r in recorded["runs"] if r["samples_per_cell"] == 1000 and r["seed"] == CAMPUS_SEED)
     assert sorted(tuple(m["cell"]) for m in rec["missed"]) == sorted(run.missed)
+
+
+def test_samples_needed_is_the_inverse_of_the_detection_probability():
+    from vfexact.mccompare import samples_needed
+
+    # by hand: ln 0.05 / ln 0.5 = 4.3219, ln 0.05 / ln 0.95 = 58.404
+    assert samples_needed(0.5) == pytest.approx(4.321928, rel=1e-6)
+    assert samples_needed(0.05) == pytest.approx(58.40397, rel=1e-6)
+    assert samples_needed(0.0) == math.inf and samples_needed(1.0) == 1.0
+    for p in (1e-7, 3e-4, 0.02, 0.3):
+        n = samples_needed(p)
+        assert detection_probability(p, math.ceil(n)) >= 0.95 > detection_probability(p, math.floor(n))
+    with pytest.raises(InputError):
+        samples_needed(1.5)

@@ -802,6 +802,20 @@ def test_start_on_border_moves_into_cell():
     assert_end(res.pieces[0], 8, 10, rad(90))
 
 
+def test_start_a_hair_below_a_grid_line_is_in_the_cell_below_it():
+    # d = 0.0026 is not a binary float: the float 0.0026 lies 2.4e-20 m west of the line x = d, so at
+    # 50 digits the start is in column 0 (command 0), although float(x / d) rounds to 1.0
+    rows = [[0, 180]]
+    scen = Scenario.from_rows(rows, cell_size=Fraction("0.0026"), turn_radius=Fraction("0.0001911"), tie="left",
+                              outside="exit")
+    assert Fraction(0.0026) < Fraction("0.0026")
+    res = simulate(scen, 0.0026, 0.0013, 0.0, digits=50)
+    assert res.pieces[0].cell == (0, 0) and res.pieces[0].kind == "S"
+    # then the tie of (1, 0) under "left" turns about a centre exactly on the line x = d, completes
+    # exactly on it with heading 180, and (0, 0)'s tie turns back on the same circle: a loop
+    assert res.outcome is Outcome.LOOP
+
+
 def test_start_on_vertex_moves_into_cell():
     # 2x2: NW 180, NE 90 / SW 0, SE 270; start at the centre vertex (10, 10).
     rows = [[180, 90], [0, 270]]

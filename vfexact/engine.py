@@ -883,12 +883,17 @@ def interior_candidates(T: CellTable, k, x, y, theta, x_hi=None, y_hi=None) -> t
     tie_rows = {TURN_L: [], TURN_R: []}
     for r in np.nonzero(exact_zero)[0]:
         t = T.turns_exact(int(k[r]), Fraction(0))
-        left[r] = right[r] = False
         if t == (TURN_S,):
             straight_rows.append(r)
-        else:
+            left[r] = right[r] = False
+        elif T.theta_c[int(k[r])] == 180:  # a tie: the turns the tie rule allows
+            left[r] = right[r] = False
             for code in t:
                 tie_rows[code].append(r)
+        else:  # one turn, by the enclosed error where its enclosure agrees with the exact turn
+            left[r] &= t == (TURN_L,)
+            right[r] &= t == (TURN_R,)
+            undecided[r] = not (left[r] or right[r])
     undecided |= ~(left | right) & ~exact_zero
     for code, mask in ((TURN_L, left), (TURN_R, right)):
         sigma = 1.0 if code == TURN_L else -1.0

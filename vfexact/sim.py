@@ -1011,10 +1011,13 @@ def _axis_options(v, a, g: int) -> list[int]:
 def _start_axis(ops, x, d, v, n: int):
     """Candidate columns (or rows) for a start coordinate, and the grid line it lies on."""
     k = int(math.floor(float(x / d)))
-    line = None
-    for cand in (k - 1, k, k + 1):
-        if 0 <= cand <= n and cand * d == x:
-            line = cand
+    # float(x / d) can round up to an integer from just below it (x a hair below a grid line in high
+    # precision): settle k by comparisons in the run's own arithmetic, k d <= x < (k + 1) d
+    while k * d > x:
+        k -= 1
+    while (k + 1) * d <= x:
+        k += 1
+    line = k if 0 <= k <= n and k * d == x else None
     if line is None:
         return [min(max(k, 0), n - 1)], None
     if v > 0:

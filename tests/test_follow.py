@@ -17,6 +17,7 @@ The expected verdicts come from the 50-digit reference simulator, not from the v
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 from fractions import Fraction
@@ -26,12 +27,13 @@ import numpy as np
 import pytest
 
 import vfexact.engine as E
-import vfexact.verify as verify_module
 from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
 from vfexact.geometry import Side
 from vfexact.verify import (SIDE_INDEX, VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
                             _UNDECIDED, verify)
+
+verify_module = importlib.import_module("vfexact.verify")  # the module (vfexact.verify is the function)
 
 DATA = json.loads((Path(__file__).parent / "data" / "follow_points.json").read_text())
 

@@ -79,10 +79,10 @@ def is_optional(cells: list[str]) -> bool:
 
 def test_schema_string(reports):
     _, text = documented()
-    assert SCHEMA == "vfexact.verify/1"
+    assert SCHEMA == "vfexact.verify/2"
     for _, doc in reports.values():
-        assert doc["schema"] == "vfexact.verify/1"
-    assert "vfexact.verify/1" in text
+        assert doc["schema"] == "vfexact.verify/2"
+    assert "vfexact.verify/2" in text
 
 
 def test_reports_cover_the_cases_the_document_describes(reports):

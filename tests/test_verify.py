@@ -125,7 +125,7 @@ def test_report_is_deterministic(tmp_path):
     verify(sc, FAST).to_json(b, scenario_path="examples/corridor.json")
     assert a.read_bytes() == b.read_bytes()
     doc = json.loads(a.read_text())
-    assert doc["schema"] == "vfexact.verify/1"
+    assert doc["schema"] == "vfexact.verify/2"
     assert doc["summary"]["inductive_check"] is True
     assert {c["status"] for c in doc["cells"]} <= {"safe", "unsafe", "undecided"}
     assert len(doc["scenario"]["file_sha256"]) == 64
@@ -155,8 +155,10 @@ def test_settings_and_inputs_are_checked():
     res = verify(load_scenario("examples/corridor.json"), FAST)
     with pytest.raises(InputError):
         res.classify(np.zeros((2, 2)))
-    with pytest.raises(InputError):
-        res.classify(np.array([[5.0, 25.0, 0.0]]))  # inside the obstacle row
+    # inside the obstacle row: unsafe (it touches the obstacle at time 0); outside the map: an error
+    assert list(res.classify(np.array([[5.0, 25.0, 0.0]]))) == ["unsafe"]
+    with pytest.raises(InputError, match="point 0"):
+        res.classify(np.array([[5.0, 35.0, 0.0]]))
     with pytest.raises(InputError):
         res.classify([[5.0, 5.0, 0.0], [5.0, 5.0]])  # ragged
     with pytest.raises(InputError):
@@ -293,9 +295,10 @@ def test_vectorised_cell_lookup_matches_exact_arithmetic(d):
     """The vectorised lookup of interior points gives the cell and the tightest enclosures of the
     cell-local coordinates that exact rational arithmetic gives, and leaves every point near a grid
     line (or outside the map, or in no free cell) to the exact path."""
+    import importlib
     from fractions import Fraction
 
-    from vfexact import verify as V
+    V = importlib.import_module("vfexact.verify")  # the module (vfexact.verify is the function)
 
     sc = smooth(6, 5, seed=2, d=float(d), r=float(d), obstacle_fraction=0.2, outside="exit")
     dq = Fraction(d)

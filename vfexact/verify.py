@@ -72,7 +72,7 @@ import time
 from dataclasses import asdict, dataclass
 from fractions import Fraction
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, NamedTuple
 
 import numpy as np
 
@@ -80,10 +80,12 @@ from . import engine as E
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
+from .verdicts import Verdict, as_points, cell_table, kind_grid, predecide, result_html, result_repr
 
-__all__ = ["VerifySettings", "VerifyResult", "Witness", "verify", "SCHEMA"]
+__all__ = ["VerifySettings", "VerifyResult", "Witness", "BorderTube", "CellReport", "UnsafeFraction", "Verdict",
+           "verify", "SCHEMA"]
 
-SCHEMA = "vfexact.verify/1"
+SCHEMA = "vfexact.verify/2"
 
 SIDES = E.SIDES
 SIDE_INDEX = E.SIDE_INDEX
@@ -151,14 +153,33 @@ class Witness:
     theta_deg_exact: Fraction | None = None  # the exact heading, when the witness lies on an exact-heading line
     on_border: str | None = None  # the side of the cell the witness lies on (None: strictly inside)
 
+    @property
+    def theta_deg(self) -> float:
+        """The heading in degrees in [0, 360) (``theta`` is the same heading in radians, not reduced)."""
+        if self.theta_deg_exact is not None:
+            return float(Fraction(self.theta_deg_exact) % 360)
+        return _deg_0_360(self.theta)
+
+    def __repr__(self) -> str:
+        traj = self.trajectory
+        outcome = traj.outcome.value if traj is not None else None
+        exact = f" (exact {exact_text(Fraction(self.theta_deg_exact) % 360)} deg)" if self.theta_deg_exact is not None else ""
+        where = f", on_border={self.on_border!r}" if self.on_border else ""
+        passages = len(traj.pieces) if traj is not None else 0
+        return (f"Witness(cell={self.cell}, x={self.x!r}, y={self.y!r}, theta={self.theta!r} rad = "
+                f"{self.theta_deg:.6g} deg{exact}{where}, confirmed={self.confirmed}, outcome={outcome!r}, "
+                f"passages={passages})")
+
     def to_dict(self) -> dict:
         traj = self.trajectory
+        exact = Fraction(self.theta_deg_exact) % 360 if self.theta_deg_exact is not None else None
         return {
             "cell": list(self.cell),
             "x": self.x,
             "y": self.y,
             "theta_rad": self.theta,
-            "theta_deg": exact_text(self.theta_deg_exact) if self.theta_deg_exact is not None else self.theta * 180 / math.pi,
+            "theta_deg": self.theta_deg,
+            "theta_deg_exact": exact_text(exact),
             "heading_exact": self.theta_deg_exact is not None,
             "on_border": self.on_border,
             "confirmed_by_simulation": self.confirmed,
@@ -2372,66 +2393,84 @@ class _Follower:
 # -- statistics -------------------------------------------------------------------------------------
 
 
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the regularised incomplete beta function (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1, a - 1
-    c, dd = 1.0, 1 - qab * x / qap
-    dd = tiny if abs(dd) < tiny else dd
-    dd = 1 / dd
-    h = dd
-    for m in range(1, 400):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        dd = 1 + aa * dd
-        dd = tiny if abs(dd) < tiny else dd
-        c = 1 + aa / c
-        c = tiny if abs(c) < tiny else c
-        dd = 1 / dd
-        h *= dd * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        dd = 1 + aa * dd
-        dd = tiny if abs(dd) < tiny else dd
-        c = 1 + aa / c
-        c = tiny if abs(c) < tiny else c
-        dd = 1 / dd
-        de = dd * c
-        h *= de
-        if abs(de - 1) < 1e-15:
-            break
-    return h
+class UnsafeFraction(NamedTuple):
+    """A cell's sampled unsafe fraction: ``estimate`` and the Clopper–Pearson bounds ``low``, ``high``.
+
+    A tuple, so ``est, lo, hi = result.unsafe_fraction(i, j)`` keeps working."""
+
+    estimate: float
+    low: float
+    high: float
+
+    def __repr__(self) -> str:
+        return f"UnsafeFraction(estimate={self.estimate:.4g}, low={self.low:.4g}, high={self.high:.4g})"
 
 
-def _betainc(a: float, b: float, x: float) -> float:
-    if x <= 0:
-        return 0.0
-    if x >= 1:
-        return 1.0
-    lbt = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    if x < (a + 1) / (a + b + 2):
-        return math.exp(lbt) * _betacf(a, b, x) / a
-    return 1 - math.exp(lbt) * _betacf(b, a, 1 - x) / b
+#: working precision (decimal digits) of the Clopper–Pearson quantiles
+_CP_DIGITS = 40
 
 
-def _beta_quantile(a: float, b: float, q: float) -> float:
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
+def _beta_cdf(a: int, b: int, x: float):
+    """The regularised incomplete beta function ``I_x(a, b)`` at ``_CP_DIGITS`` digits (mpmath)."""
+    import mpmath
+
+    with mpmath.workdps(_CP_DIGITS):
+        return mpmath.betainc(a, b, 0, mpmath.mpf(x), regularized=True)
+
+
+def _beta_quantile(a: int, b: int, q: float, direction: int) -> float:
+    """A float bound of the ``q`` quantile of Beta(a, b), rounded down (``direction = -1``) or up (``+1``).
+
+    The quantile is found by mpmath's bracketing root finder (Illinois) at ``_CP_DIGITS`` digits; the
+    float next to it on the requested side is then checked against the distribution function
+    (increasing in ``x``) and moved further out until the check holds.  Should the root finder fail,
+    a bisection on floats with the same check gives the bound."""
+    import mpmath
+
+    with mpmath.workdps(_CP_DIGITS):
+        qq = mpmath.mpf(q)
+
+    def outside(x: float) -> bool:  # x is on the requested side of the quantile
+        cdf = _beta_cdf(a, b, x)
+        return cdf <= qq if direction < 0 else cdf >= qq
+
+    try:
+        with mpmath.workdps(_CP_DIGITS):
+            root = mpmath.findroot(lambda x: mpmath.betainc(a, b, 0, x, regularized=True) - qq,
+                                   (mpmath.mpf(0), mpmath.mpf(1)), solver="illinois", verify=False)
+        x = min(max(float(root), 0.0), 1.0)
+        step = np.inf if direction > 0 else -np.inf
+        for _ in range(64):
+            x = float(np.nextafter(x, step))
+            if x <= 0.0 or x >= 1.0:
+                return min(max(x, 0.0), 1.0)
+            if outside(x):
+                return x
+    except (ValueError, ZeroDivisionError, ArithmeticError):  # pragma: no cover - a root finder failure
+        pass
+    lo, hi = 0.0, 1.0  # pragma: no cover - the fallback: outside(lo) for direction -1, outside(hi) for +1
+    while np.nextafter(lo, 1.0) < hi:  # pragma: no cover
         mid = (lo + hi) / 2
-        if _betainc(a, b, mid) < q:
+        if mid in (lo, hi):
+            break
+        if (_beta_cdf(a, b, mid) < qq) == (direction < 0):
             lo = mid
         else:
             hi = mid
-    return lo, hi
+    return lo if direction < 0 else hi  # pragma: no cover
 
 
 @functools.lru_cache(maxsize=4096)
 def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
-    """Two-sided Clopper–Pearson interval for ``k`` successes in ``n`` trials (rounded outward)."""
+    """Two-sided Clopper–Pearson interval for ``k`` successes in ``n`` trials (rounded outward).
+
+    The ends are the ``(1 - confidence) / 2`` quantile of Beta(k, n - k + 1) and the
+    ``(1 + confidence) / 2`` quantile of Beta(k + 1, n - k), computed with mpmath."""
     if n == 0:
         return (0.0, 1.0)
     alpha = 1 - confidence
-    lower = 0.0 if k == 0 else _beta_quantile(k, n - k + 1, alpha / 2)[0]
-    upper = 1.0 if k == n else _beta_quantile(k + 1, n - k, 1 - alpha / 2)[1]
+    lower = 0.0 if k == 0 else _beta_quantile(k, n - k + 1, alpha / 2, -1)
+    upper = 1.0 if k == n else _beta_quantile(k + 1, n - k, 1 - alpha / 2, +1)
     return (max(0.0, lower), min(1.0, upper))
 
 
@@ -2440,12 +2479,21 @@ def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
 
 @dataclass
 class CellReport:
+    """What :func:`verify` found about one free cell (:meth:`VerifyResult.cell_report`)."""
+
     cell: tuple[int, int]
-    status: str
+    status: str  # "unsafe" / "safe" / "undecided"
     reason: str
-    unsafe_fraction: tuple[float, float, float]  # estimate, lower, upper
+    unsafe_fraction: UnsafeFraction  # estimate, low, high (a tuple given here is converted)
     samples: dict
     witness: Witness | None = None
+
+    def __post_init__(self):
+        self.unsafe_fraction = UnsafeFraction(*self.unsafe_fraction)
+
+    @property
+    def verdict(self) -> Verdict:
+        return Verdict.of(self.status)
 
 
 class VerifyResult:
@@ -2454,7 +2502,11 @@ class VerifyResult:
     ``cell_status(i, j)`` is ``"safe"`` (proved: no configuration in the cell
     reaches the obstacle), ``"unsafe"`` (proved, with a witness) or
     ``"undecided"`` (neither could be proved at the chosen resolution; never
-    counted as safe).
+    counted as safe).  ``cell_verdict(i, j)`` is the same as a :class:`Verdict`
+    for every cell of the map (``OBSTACLE`` and ``GOAL`` for the others);
+    ``verdicts()`` is the grid of those codes as an ``(ny, nx)`` array indexed
+    ``[j, i]`` (row 0 is the southern row) and ``cells()`` the same per cell as
+    a list of dicts (docs/api.md).
     """
 
     def __init__(self, scenario: Scenario, settings: VerifySettings, layout: _Layout, prop: _Propagator,
@@ -2470,7 +2522,49 @@ class VerifyResult:
 
     # -- verdicts
     def cell_status(self, i: int, j: int) -> str:
+        """``"unsafe"``, ``"safe"`` or ``"undecided"`` for free cell ``(i, j)`` (:class:`InputError` otherwise)."""
         return self._cell(i, j).status
+
+    def cell_verdict(self, i: int, j: int) -> Verdict:
+        """The :class:`Verdict` of any cell ``(i, j)`` of the map: the free cell's verdict, or
+        ``Verdict.OBSTACLE`` / ``Verdict.GOAL``; :class:`InputError` outside the map."""
+        sc = self.scenario
+        if not (isinstance(i, (int, np.integer)) and isinstance(j, (int, np.integer)) and sc.in_map(int(i), int(j))):
+            raise InputError(f"cell ({i}, {j}) is not a cell of the {sc.nx}x{sc.ny} map")
+        kind = sc.kind(int(i), int(j))
+        if kind is CellKind.OBSTACLE:
+            return Verdict.OBSTACLE
+        if kind is CellKind.GOAL:
+            return Verdict.GOAL
+        return self._cell(i, j).verdict
+
+    def cell_report(self, i: int, j: int) -> CellReport:
+        """Everything :func:`verify` found about free cell ``(i, j)``: status, reason, unsafe fraction,
+        sample counts, witness."""
+        return self._cell(i, j)
+
+    def verdicts(self) -> np.ndarray:
+        """The verdict of every cell as an ``(ny, nx)`` ``int8`` array of :class:`Verdict` codes.
+
+        Indexed ``[j, i]``: ``verdicts()[j, i] == cell_verdict(i, j)``; row ``j = 0`` is the southern
+        row, so ``matplotlib.pyplot.imshow(result.verdicts(), origin="lower")`` draws north up."""
+        g = kind_grid(self.scenario)
+        for (i, j), rep in self._cells.items():
+            g[j, i] = rep.verdict
+        return g
+
+    def cells(self) -> list[dict]:
+        """One dict of plain values per cell of the map (pandas-free; ``pandas.DataFrame(result.cells())``
+        works): ``i``, ``j``, ``verdict``, ``status``, ``reason``, ``estimate``, ``low``, ``high``,
+        sample counts and the witness's ``witness_x``, ``witness_y``, ``witness_theta`` (radians),
+        ``witness_theta_deg`` (degrees in [0, 360)); see :func:`vfexact.verdicts.cell_table`."""
+        return cell_table(self)
+
+    def __repr__(self) -> str:
+        return result_repr(self)
+
+    def _repr_html_(self) -> str:
+        return result_html(self)
 
     def _cell(self, i, j) -> CellReport:
         try:
@@ -2490,8 +2584,8 @@ class VerifyResult:
     def witness(self, i: int, j: int) -> Witness | None:
         return self._cell(i, j).witness
 
-    def unsafe_fraction(self, i: int, j: int) -> tuple[float, float, float]:
-        """(estimate, lower, upper) of the unsafe fraction of the cell's configuration volume.
+    def unsafe_fraction(self, i: int, j: int) -> UnsafeFraction:
+        """``(estimate, low, high)`` of the unsafe fraction of the cell's configuration volume (a named tuple).
 
         Exactly 0 for a proved-safe cell.  Otherwise from ``samples_per_cell``
         uniform samples classified exactly; the bounds are Clopper–Pearson at
@@ -2501,15 +2595,29 @@ class VerifyResult:
         return self._cell(i, j).unsafe_fraction
 
     # -- queries
-    def classify(self, points, *, workers: int | None = None) -> np.ndarray:
+    def classify(self, points, *, workers: int | None = None, codes: bool = False) -> np.ndarray:
         """``"unsafe"`` / ``"safe"`` / ``"undecided"`` for each row (x, y, theta radians) of ``points``.
 
+        Every point of the map has an answer: a point in or touching an obstacle cell (or, under
+        ``outside = "obstacle"``, on the map edge) is unsafe, a point in a goal cell that touches no
+        obstacle is safe, and a point in a free cell is followed.  A point outside the map raises
+        :class:`InputError` naming its row in ``points``.  ``codes=True`` returns the
+        :class:`Verdict` codes (``int64``) instead of the strings.
+
         ``workers``: processes to split the points over (``None``: ``VFEXACT_WORKERS`` if set, else
-        every usable CPU from 8,192 points up).  The verdicts do not depend on it."""
-        pts = _checked_points(points)
-        n = _resolve_workers(workers, len(pts), threshold=2 * _MIN_CHUNK_POINTS)
-        codes = _classify_parallel(self._P, self._F, pts, self.settings.max_crossings, n)
-        return np.array(VERDICTS, dtype=object)[codes].astype(str)
+        every usable CPU from 8,192 points up).  The verdicts do not depend on it; input errors are
+        found before any process starts."""
+        pts = as_points(points)
+        out = predecide(self.scenario, pts)
+        rest = np.nonzero(out < 0)[0]
+        if len(rest):
+            n = _resolve_workers(workers, len(rest), threshold=2 * _MIN_CHUNK_POINTS)
+            out[rest] = _classify_parallel(self._P, self._F, pts[rest], self.settings.max_crossings, n)
+        elif workers is not None:
+            _resolve_workers(workers, 0)  # the argument is still checked
+        if codes:
+            return out
+        return np.array(VERDICTS, dtype=object)[out].astype(str) if len(out) else np.zeros(0, dtype="<U9")
 
     def border_set(self, i: int, j: int, side: str | Side) -> "BorderTube":
         """The enclosure of ``B_b`` on the directed border into free cell ``(i, j)`` across ``side``."""
@@ -2562,7 +2670,9 @@ class VerifyResult:
             "scenario": {
                 "name": sc.name if hasattr(sc, "name") else None,
                 "sha256": self.stats.get("scenario_sha256"),
-                "nx": sc.nx, "ny": sc.ny, "cell_size": exact_text(Fraction(sc.d)), "turn_radius": exact_text(Fraction(sc.r)),
+                "nx": sc.nx, "ny": sc.ny,
+                "cell_size": float(sc.d), "cell_size_exact": exact_text(Fraction(sc.d)),
+                "turn_radius": float(sc.r), "turn_radius_exact": exact_text(Fraction(sc.r)),
                 "tie": Tie(sc.tie).value, "outside": Outside(sc.outside).value,
             },
             "settings": asdict(self.settings),
@@ -2576,7 +2686,7 @@ class VerifyResult:
         }
 
     def to_json(self, path, scenario_path=None) -> None:
-        """Write the report (schema ``vfexact.verify/1``, ``docs/report-schema.md``).
+        """Write the report (schema ``vfexact.verify/2``, ``docs/report-schema.md``).
 
         The same scenario and settings give a byte-identical file (no times,
         no absolute paths).  ``scenario_path``, if given, adds the input
@@ -2622,16 +2732,25 @@ class BorderTube:
         return float((a * self.inner2).sum()), float((a * self.outer2).sum())
 
     def summary(self) -> dict:
+        """The border's entry of report.json (``borders[]``); line headings in degrees in [0, 360)."""
         ai, ao = self.area()
         return {
             "cell": list(self.cell), "side": self.side.value,
             "area_inner": ai, "area_outer": ao,
             "boxes_outer": int(self.outer2.sum()), "boxes_inner": int(self.inner2.sum()),
             "lines": [
-                {"heading_deg": exact_text(h), "segments_outer": int(o.sum()), "segments_inner": int(i.sum())}
+                {"heading_deg": float(Fraction(h) % 360), "heading_deg_exact": exact_text(Fraction(h) % 360),
+                 "segments_outer": int(o.sum()), "segments_inner": int(i.sum())}
                 for h, (o, i) in self.lines.items()
             ],
         }
+
+    def __repr__(self) -> str:
+        lines = ", ".join(f"{exact_text(Fraction(h) % 360)} deg: {int(o.sum())}/{len(o)} outer, {int(i.sum())} inner"
+                          for h, (o, i) in self.lines.items())
+        return (f"<BorderTube cell={self.cell} side={self.side.value}: 2-D {int(self.outer2.sum())}/{self.outer2.size} "
+                f"boxes outer, {int(self.inner2.sum())} inner; lines [{lines}]"
+                f"{' (empty: proved safe)' if self.is_empty() else ''}>")
 
     def polygons(self, which: str = "outer"):
         """The 2-D part as a shapely (Multi)Polygon in (s, heading radians): union of the outer or inner boxes."""
@@ -3166,3 +3285,12 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     res = VerifyResult(scenario, st, L, P, cells, stats, inductive)
     res.seconds = {"propagation": t_prop, "total": time.perf_counter() - t0}
     return res
+
+
+# -- small helpers of the public classes --------------------------------------------------------------
+
+
+def _deg_0_360(rad: float) -> float:
+    """``rad`` in degrees, reduced to [0, 360) (a value that rounds to 360 is 0)."""
+    deg = math.degrees(float(rad)) % 360.0
+    return 0.0 if deg >= 360.0 else deg

@@ -7,8 +7,6 @@ import difflib
 import os
 import sys
 
-from .codegen import generate_files
-
 
 def main(argv: list[str] | None = None) -> int:
     """Write the generated files under ``--root`` (default: the repository), or with
@@ -17,6 +15,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="compare instead of writing; exit 1 if stale")
     parser.add_argument("--root", default=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     args = parser.parse_args(argv)
+    try:
+        from .codegen import generate_files
+    except ModuleNotFoundError as exc:
+        if exc.name != "sympy":
+            raise
+        print("python -m derivations needs sympy, an optional dependency of vfexact: "
+              "python -m pip install '.[derivations]'", file=sys.stderr)
+        return 2
     files = generate_files()
     stale = False
     for rel, text in sorted(files.items()):

@@ -253,10 +253,13 @@ def _num_text(v: Any) -> str:
 
 
 def _sim_report(path: str, args: argparse.Namespace, res: Any) -> dict[str, Any]:
+    """The ``--json`` document; the start as numbers (heading in degrees in [0, 360)) and its exact heading."""
+    heading = Fraction(decimal.Decimal(args.theta_deg)) % 360
     return {
         "schema": "vfexact.simulate/1",
         "scenario": path,
-        "start": {"x": args.x, "y": args.y, "theta_deg": args.theta_deg},
+        "start": {"x": float(decimal.Decimal(args.x)), "y": float(decimal.Decimal(args.y)),
+                  "theta_deg": float(heading), "theta_deg_exact": exact_text(heading)},
         **res.to_dict(),
     }
 

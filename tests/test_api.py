@@ -251,6 +251,28 @@ def test_clopper_pearson_bounds_are_outward_and_tight(k, n):
     assert 1 - _binom_tail_ge(k + 1, n, Fraction(hi) * (1 - Fraction(1, 10 ** 10))) > a2
 
 
+@pytest.mark.parametrize("k, n", [(110, 4096), (1, 4096), (4095, 4096), (0, 100000)])
+def test_clopper_pearson_on_large_samples(k, n):
+    """Against the binomial sums at 60 digits (mpmath, an independent formula)."""
+    import mpmath
+
+    conf = 0.99
+    with mpmath.workdps(60):
+        a2 = mpmath.mpf((1 - conf) / 2)
+
+        def cdf_le(kk, p):  # P(X <= kk | n, p)
+            p = mpmath.mpf(p)
+            return mpmath.fsum(mpmath.binomial(n, i) * p ** i * (1 - p) ** (n - i) for i in range(kk + 1))
+
+        lo, hi = clopper_pearson(k, n, conf)
+        if k > 0:
+            assert 1 - cdf_le(k - 1, lo) <= a2 < 1 - cdf_le(k - 1, lo * (1 + 1e-10))
+        else:
+            assert lo == 0.0
+        assert cdf_le(k, hi) <= a2 < cdf_le(k, hi * (1 - 1e-10))
+        assert hi - lo < 0.02 if n == 4096 and 0 < k < n else True
+
+
 def test_no_hand_written_incomplete_beta():
     import importlib
 

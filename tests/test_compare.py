@@ -16,6 +16,7 @@ from vfexact import cli
 from vfexact.compare import CATEGORIES, SCHEMA, RasterComparison, compare_raster, plot_comparison
 from vfexact.errors import InputError
 from vfexact.raster import from_exact, load_npz, rasterize
+from vfexact.scenario import exact_text
 from vfexact.verify import verify
 
 HS = "tests/data/handsolved/"
@@ -366,7 +367,9 @@ def test_report_keys_and_picture(corridor_exit, tmp_path):
     cmp = compare_raster(vres, rasterize(sc, 1.0, 10.0))
     assert isinstance(cmp, RasterComparison)
     doc = cmp.to_dict()
-    assert doc["schema"] == SCHEMA == "vfexact.compare-raster/1"
+    assert doc["schema"] == SCHEMA == "vfexact.compare-raster/2"
+    assert doc["scenario"]["cell_size"] == float(sc.d) and doc["scenario"]["cell_size_exact"] == exact_text(sc.d)
+    assert doc["scenario"]["turn_radius"] == float(sc.r) and doc["scenario"]["turn_radius_exact"] == exact_text(sc.r)
     assert set(doc) == {"schema", "scenario", "raster", "verifier", "bins", "cells", "explanation", "worst_cells",
                         "worst_border", "cell_table", "borders"}
     assert doc["bins"]["total"] == sum(doc["bins"][c] for c in CATEGORIES)

@@ -103,7 +103,7 @@ __all__ = [
 ]
 
 #: The ``schema`` entry of the JSON report.
-SCHEMA = "vfexact.compare-raster/1"
+SCHEMA = "vfexact.compare-raster/2"
 #: Bin categories, in the order of their codes in :attr:`RasterComparison.categories`.
 CATEGORIES = ("agree_safe", "missed", "possibly_missed", "agree_unsafe", "possibly_spurious", "spurious")
 AGREE_SAFE, MISSED, POSSIBLY_MISSED, AGREE_UNSAFE, POSSIBLY_SPURIOUS, SPURIOUS = range(6)
@@ -334,7 +334,7 @@ class RasterComparison:
 
     # -- report
     def to_dict(self) -> dict:
-        """The JSON-ready report (schema ``vfexact.compare-raster/1``, ``docs/compare.md``); deterministic."""
+        """The JSON-ready report (schema ``vfexact.compare-raster/2``, ``docs/compare.md``); deterministic."""
         sc = self.scenario
         borders = []
         for (i, j, side), arr in self.categories.items():
@@ -364,7 +364,8 @@ class RasterComparison:
             "schema": SCHEMA,
             "scenario": {
                 "name": sc.name, "nx": sc.nx, "ny": sc.ny,
-                "cell_size": exact_text(Fraction(sc.d)), "turn_radius": exact_text(Fraction(sc.r)),
+                "cell_size": float(sc.d), "cell_size_exact": exact_text(Fraction(sc.d)),
+                "turn_radius": float(sc.r), "turn_radius_exact": exact_text(Fraction(sc.r)),
                 "tie": Tie(sc.tie).value, "outside": Outside(sc.outside).value,
                 "free_cells": len(self.cells),
             },

@@ -2406,71 +2406,34 @@ class UnsafeFraction(NamedTuple):
         return f"UnsafeFraction(estimate={self.estimate:.4g}, low={self.low:.4g}, high={self.high:.4g})"
 
 
-#: working precision (decimal digits) of the Clopper–Pearson quantiles
-_CP_DIGITS = 40
+#: relative widening of the Clopper–Pearson quantiles, far above the error of ``scipy.special.betaincinv``
+_CP_WIDEN = 1e-12
 
 
-def _beta_cdf(a: int, b: int, x: float):
-    """The regularised incomplete beta function ``I_x(a, b)`` at ``_CP_DIGITS`` digits (mpmath)."""
-    import mpmath
+def _beta_quantile(a: int, b: int, q: float) -> float:
+    from scipy.special import betaincinv
 
-    with mpmath.workdps(_CP_DIGITS):
-        return mpmath.betainc(a, b, 0, mpmath.mpf(x), regularized=True)
-
-
-def _beta_quantile(a: int, b: int, q: float, direction: int) -> float:
-    """A float bound of the ``q`` quantile of Beta(a, b), rounded down (``direction = -1``) or up (``+1``).
-
-    The quantile is found by mpmath's bracketing root finder (Illinois) at ``_CP_DIGITS`` digits; the
-    float next to it on the requested side is then checked against the distribution function
-    (increasing in ``x``) and moved further out until the check holds.  Should the root finder fail,
-    a bisection on floats with the same check gives the bound."""
-    import mpmath
-
-    with mpmath.workdps(_CP_DIGITS):
-        qq = mpmath.mpf(q)
-
-    def outside(x: float) -> bool:  # x is on the requested side of the quantile
-        cdf = _beta_cdf(a, b, x)
-        return cdf <= qq if direction < 0 else cdf >= qq
-
-    try:
-        with mpmath.workdps(_CP_DIGITS):
-            root = mpmath.findroot(lambda x: mpmath.betainc(a, b, 0, x, regularized=True) - qq,
-                                   (mpmath.mpf(0), mpmath.mpf(1)), solver="illinois", verify=False)
-        x = min(max(float(root), 0.0), 1.0)
-        step = np.inf if direction > 0 else -np.inf
-        for _ in range(64):
-            x = float(np.nextafter(x, step))
-            if x <= 0.0 or x >= 1.0:
-                return min(max(x, 0.0), 1.0)
-            if outside(x):
-                return x
-    except (ValueError, ZeroDivisionError, ArithmeticError):  # pragma: no cover - a root finder failure
-        pass
-    lo, hi = 0.0, 1.0  # pragma: no cover - the fallback: outside(lo) for direction -1, outside(hi) for +1
-    while np.nextafter(lo, 1.0) < hi:  # pragma: no cover
-        mid = (lo + hi) / 2
-        if mid in (lo, hi):
-            break
-        if (_beta_cdf(a, b, mid) < qq) == (direction < 0):
-            lo = mid
-        else:
-            hi = mid
-    return lo if direction < 0 else hi  # pragma: no cover
+    return float(betaincinv(a, b, q))
 
 
 @functools.lru_cache(maxsize=4096)
 def clopper_pearson(k: int, n: int, confidence: float) -> tuple[float, float]:
     """Two-sided Clopper–Pearson interval for ``k`` successes in ``n`` trials (rounded outward).
 
-    The ends are the ``(1 - confidence) / 2`` quantile of Beta(k, n - k + 1) and the
-    ``(1 + confidence) / 2`` quantile of Beta(k + 1, n - k), computed with mpmath."""
+    The lower end is the ``(1 - confidence) / 2`` quantile of Beta(k, n - k + 1), the upper end the
+    ``(1 + confidence) / 2`` quantile of Beta(k + 1, n - k) (``scipy.special.betaincinv``), each
+    widened by a relative ``1e-12``; an upper end above 1/2 is computed as one minus the lower end
+    for ``n - k`` (the interval's symmetry), so that the widening is relative to its distance from 1."""
     if n == 0:
         return (0.0, 1.0)
-    alpha = 1 - confidence
-    lower = 0.0 if k == 0 else _beta_quantile(k, n - k + 1, alpha / 2, -1)
-    upper = 1.0 if k == n else _beta_quantile(k + 1, n - k, 1 - alpha / 2, +1)
+    alpha2 = (1 - confidence) / 2
+    lower = 0.0 if k == 0 else _beta_quantile(k, n - k + 1, alpha2) * (1 - _CP_WIDEN)
+    if k == n:
+        upper = 1.0
+    else:
+        upper = _beta_quantile(k + 1, n - k, 1 - alpha2) * (1 + _CP_WIDEN)
+        if upper > 0.5:
+            upper = float(np.nextafter(1.0 - _beta_quantile(n - k, k + 1, alpha2) * (1 - _CP_WIDEN), np.inf))
     return (max(0.0, lower), min(1.0, upper))
 
 

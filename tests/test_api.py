@@ -409,3 +409,24 @@ def test_the_package_runs_without_sympy():
     text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     deps = text.split("dependencies = [", 1)[1].split("]", 1)[0]
     assert "sympy" not in deps and re.search(r'^derivations = \["sympy', text, re.M)
+
+
+def test_the_api_page_example_prints_what_its_comments_say():
+    """Each ``print(...)  # value`` line of docs/api.md's first Python block prints ``value``."""
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
+    code, expected = [], []
+    for line in block.splitlines():
+        if line.startswith("print(") and "  # " in line:
+            statement, comment = line.split("  # ", 1)
+            code.append(statement.rstrip())
+            expected.append(comment.strip())
+        else:
+            code.append(line)
+    assert len(expected) >= 6
+    proc = subprocess.run([sys.executable, "-c", "\n".join(code)], cwd=ROOT, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == expected
+    assert "docs/api.md" in (ROOT / "README.md").read_text(encoding="utf-8")
+

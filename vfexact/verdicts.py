@@ -43,6 +43,12 @@ class Verdict(IntEnum):
     def label(self) -> str:
         return self.name.lower()
 
+    def __str__(self) -> str:
+        return self.label
+
+    def __format__(self, spec: str) -> str:
+        return self.label if not spec else format(int(self), spec)
+
     @classmethod
     def of(cls, label: str) -> "Verdict":
         """The verdict named ``label`` (``"unsafe"``, ``"safe"``, ``"undecided"``, ``"obstacle"``, ``"goal"``)."""

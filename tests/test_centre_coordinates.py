@@ -32,7 +32,7 @@ RATIOS = (Fraction(3, 10), Fraction(1, 2), Fraction(1), Fraction(8, 5), Fraction
 
 def _report(what, **numbers):
     """The measured numbers of a lemma (shown with ``pytest -s``; docs/design-exact-sets.md quotes them)."""
-    print(f"\n[{what}] " + ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in numbers.items()))
+    print(f"\n[{what}] " + ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in numbers.items()))
 
 
 def _cells(rng, n):
@@ -603,3 +603,98 @@ def test_vertical_reversal_chains_are_shears():
         (c1, y1), (c2, y2) = out
         worst = max(worst, abs(c1[0] - c2[0]), abs((c1[1] - y1) - (c2[1] - y2)))
     assert worst < 1e-12
+
+
+# ---------------------------------------------------------------------------
+# Areas: ds dθ = dA(c) / sqrt(r² - b²), b the centre's distance coordinate from the side line
+# ---------------------------------------------------------------------------
+
+
+def test_chart_area_element():
+    """|det ∂c/∂(s, θ)| = r sin(θ - low) = sqrt(r² - b²): areas in m·rad are ∫∫ dA / sqrt(r² - b²) in centre space."""
+    rng = random.Random(14)
+    worst = 0.0
+    h = 1e-6
+    for d, r, _ in _cells(rng, 10):
+        for side in SIDES:
+            F = C.frame(side, float(d))
+            for turn in "LR":
+                s, th = _entry(rng, side, d)
+                c0 = C.centre(side, s, th, turn, d, r, ctx=FP)
+                cs = C.centre(side, s + h, th, turn, d, r, ctx=FP)
+                ct = C.centre(side, s, th + h, turn, d, r, ctx=FP)
+                det = ((cs[0] - c0[0]) * (ct[1] - c0[1]) - (cs[1] - c0[1]) * (ct[0] - c0[0])) / (h * h)
+                _, b = _frame_ab(F, c0)
+                worst = max(worst, abs(abs(det) - math.sqrt(float(r) ** 2 - b * b)) / float(r))
+    _report("areas: chart Jacobian", max_rel_err=worst)
+    assert worst < 1e-5
+
+
+def test_heading_error_zero_line_is_the_entry_sides_completion_line():
+    """Exact: the centres of entries with heading θc are those whose turn completes at once, on the entry
+    side's line (q = p), so the two arrangement lines coincide; the tie line does not coincide with any."""
+    for tc in (0, 90, 180, 270):
+        for side in SIDES:
+            for turn in "LR":
+                curves = C.arrangement(side, turn, tc, 10, 4)
+                zero = next(c for c in curves if c.label.startswith("heading error 0"))
+                done = next(c for c in curves if c.label == f"turn completes on side line {side.value}")
+                assert zero.a * done.k == done.a * zero.k and zero.b * done.k == done.b * zero.k
+                assert (zero.a, zero.b) in ((done.a, done.b), (-done.a, -done.b))
+
+
+# ---------------------------------------------------------------------------
+# The single-cell example (examples/single-cell): its west border set in centre coordinates
+# ---------------------------------------------------------------------------
+
+
+def _single_cell_west_unsafe(c, turn):
+    """B on the west border of examples/single-cell (d = 1, r = 5, θc = 0, obstacle east) in centre coordinates.
+
+    Right turns (θ in (0°, 90°)): the arc reaches x = 1 still turning (c_x >= 1) at height
+    c_y + sqrt(r² - (c_x - 1)²) <= 1, i.e. outside the corner circle about (1, 1), below y = 1; or the
+    turn completes first (c_x < 1: the completion line x = 1) and the straight part runs at height c_y + r
+    <= 1 (the line through the corner).  Left turns are the mirror image in y = 1/2.
+    """
+    cx, cy = c
+    if turn == "L":
+        cy = 1 - cy
+    if cx >= 1:
+        return cy <= 1 and (cx - 1) ** 2 + (cy - 1) ** 2 >= 25
+    return cy <= 1 - 5
+
+
+def test_single_cell_west_border_in_centre_coordinates():
+    import pathlib
+
+    from vfexact.scenario import loads_scenario
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / "single-cell" / "scenario.json"
+    sc = loads_scenario(path.read_text())
+    rng = random.Random(15)
+    n, unsafe = 0, 0
+    for _ in range(1500):
+        s, th = rng.uniform(0, 1), math.radians(rng.uniform(-89.9, 89.9))
+        if abs(th) < 1e-6:
+            continue
+        turn = "R" if th > 0 else "L"
+        c = C.centre(Side.W, s, th, turn, 1, 5, ctx=FP)
+        want = simulate(sc, 0.0, s, th).unsafe
+        assert _single_cell_west_unsafe(c, turn) == want, (s, th, c)
+        n += 1
+        unsafe += want
+
+    # its area in m·rad: ∫∫ dA / sqrt(r² - c_x²) (lemma 1, area element), twice the right-turn part
+    mp = mpmath.mp
+    with mp.workdps(20):
+        r = mp.mpf(5)
+
+        def length(cx):
+            S = mp.sqrt(r * r - cx * cx)
+            up = 1 - r if cx < 1 else 1 - mp.sqrt(r * r - (cx - 1) ** 2)
+            return max(mp.mpf(0), min(1 - S, up) + S) / S
+
+        area = 2 * mp.quad(length, [0, 1, 2, 3, 4, 5])
+    _report("single-cell west border", configurations=n, unsafe=unsafe, area=float(area))
+    assert 100 < unsafe < n - 100
+    assert abs(area - mp.mpf("1.1044")) < 5e-5  # the closed form of examples/single-cell/README.md

@@ -698,3 +698,65 @@ def test_single_cell_west_border_in_centre_coordinates():
     _report("single-cell west border", configurations=n, unsafe=unsafe, area=float(area))
     assert 100 < unsafe < n - 100
     assert abs(area - mp.mpf("1.1044")) < 5e-5  # the closed form of examples/single-cell/README.md
+
+
+def _west_unsafe(c, turn, d, r):
+    """The single-cell west border set for any d, r (cell-local centre; see _single_cell_west_unsafe)."""
+    cx, cy = c
+    if turn == "L":
+        cy = d - cy
+    if cx >= d:
+        return cy <= d and (cx - d) ** 2 + (cy - d) ** 2 >= r * r
+    return cy + r <= d
+
+
+@pytest.mark.parametrize("r", [Fraction(2, 5), Fraction(1), Fraction(5)])
+def test_one_backward_step_in_centre_coordinates(r):
+    """B into cell (0, 0) of the map [θA, 0, #] (d = 1, outside = exit), computed from B into (1, 0) by the
+    centre-coordinate rules only: a C piece to the east keeps the centre when (1, 0) turns the same way and
+    reverses it (reverse()) otherwise; a CS piece maps the centre affinely (cs_exit_position) to an exact
+    heading θA on the next border.  Checked against simulate on the whole map, entries on all four sides."""
+    from vfexact.geometry import normalise_on_side
+
+    d = 1
+    rng = random.Random(int(r * 10))
+    n, seen = 0, {}
+    for tA in (Fraction(30), Fraction(135), Fraction(200), Fraction(3171, 10), Fraction(0)):
+        sc = Scenario.from_rows([[tA, 0, "#"]], cell_size=d, turn_radius=r, outside="exit")
+        cell = CellMap(d, r, tA)
+        for side in SIDES:
+            for _ in range(30):
+                s, th = _entry(rng, side, d)
+                (br,) = cell.forward(side, s, th, FLOAT)
+                key = br.piece
+                c1 = None
+                if key.exit is not Side.E:
+                    kind, want = "leaves the map", False
+                else:
+                    turn = key.turn
+                    c = C.centre(side, s, th, turn, d, r, ctx=FP)
+                    if key.kind == "C":
+                        turn1 = "R" if float(br.heading) > 0 else "L"  # (1, 0) commands 0
+                        same = turn1 == turn
+                        kind = "C, same turn" if same else "C, reversal"
+                        c1 = c if same else C.reverse(Side.W, *c, turn, d, r, origin=(d, 0), ctx=FP)
+                    else:
+                        h = normalise_on_side(Side.W, tA)
+                        s1 = C.cs_exit_position(Side.E, *c, turn, tA, d, r, ctx=FP)
+                        if h == 0:
+                            kind, want = "CS, then straight", True  # straight east into the obstacle
+                        else:
+                            kind, turn1 = "CS, then a turn", "R" if h > 0 else "L"
+                            c1 = C.centre(Side.W, s1, h, turn1, d, r, origin=(d, 0), ctx=FP)
+                    if c1 is not None:
+                        want = _west_unsafe((c1[0] - d, c1[1]), turn1, d, float(r))
+                x, y = border_xy(0, 0, side, s, float(d))
+                got = simulate(sc, x, y, th).unsafe
+                assert got == want, (tA, side, s, th, key)
+                n += 1
+                tot, uns = seen.get(kind, (0, 0))
+                seen[kind] = (tot + 1, uns + got)
+    _report(f"one backward step, r/d = {r}", configurations=n,
+            pieces="; ".join(f"{k}: {t} ({u} unsafe)" for k, (t, u) in sorted(seen.items())))
+    for k in ("C, same turn", "C, reversal", "CS, then a turn"):
+        assert seen[k][1] > 0, (k, seen)

@@ -637,6 +637,7 @@ def test_heading_error_zero_line_is_the_entry_sides_completion_line():
         for side in SIDES:
             for turn in "LR":
                 curves = C.arrangement(side, turn, tc, 10, 4)
+                assert len(curves) == 22
                 zero = next(c for c in curves if c.label.startswith("heading error 0"))
                 done = next(c for c in curves if c.label == f"turn completes on side line {side.value}")
                 assert zero.a * done.k == done.a * zero.k and zero.b * done.k == done.b * zero.k

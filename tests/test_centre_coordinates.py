@@ -362,6 +362,25 @@ def test_cellmaps_theta_curves_lie_on_the_arrangement():
     assert n > 500 and worst < 1e-9, (n, worst)
 
 
+def test_interval_arrangement_and_chart_enclose_high_precision_values():
+    """On mpmath.iv every coefficient of arrangement() and every centre encloses the 40-digit value."""
+    mp, iv = mpmath.mp, mpmath.iv
+    with mp.workdps(40):
+        for side in SIDES:
+            for turn in "LR":
+                for tc in (Fraction(37), Fraction(3333, 10)):
+                    hi = C.arrangement(side, turn, tc, 10, Fraction(32, 5), ctx=mp)
+                    lo = C.arrangement(side, turn, tc, 10, Fraction(32, 5), ctx=iv)
+                    for a, b in zip(hi, lo):
+                        names = ("a", "b", "k") if isinstance(a, C.Line) else ("vx", "vy", "rad")
+                        for nm in names:
+                            assert getattr(a, nm) in iv.mpf(getattr(b, nm)), (a.label, nm)
+                    c_hi = C.centre(side, Fraction(13, 7), tc + 90, turn, 10, Fraction(32, 5), ctx=mp)
+                    c_lo = C.centre(side, Fraction(13, 7), tc + 90, turn, 10, Fraction(32, 5), ctx=iv)
+                    assert c_hi[0] in c_lo[0] and c_hi[1] in c_lo[1]
+                    assert c_lo[0].delta < 1e-12
+
+
 # ---------------------------------------------------------------------------
 # Lemma 3: the CS exit is affine in the centre; the preimage of an exit interval is a strip
 # ---------------------------------------------------------------------------
@@ -761,3 +780,70 @@ def test_one_backward_step_in_centre_coordinates(r):
             pieces="; ".join(f"{k}: {t} ({u} unsafe)" for k, (t, u) in sorted(seen.items())))
     for k in ("C, same turn", "C, reversal", "CS, then a turn"):
         assert seen[k][1] > 0, (k, seen)
+
+
+# ---------------------------------------------------------------------------
+# Slow tier: implicit degrees after reversal chains; a larger arrangement sample
+# ---------------------------------------------------------------------------
+
+
+def _implicit_degree(pts, maxdeg, mp):
+    """Least degree of a nonzero polynomial vanishing at all ``pts`` (numerically, at mp's precision)."""
+    sc = max(max(abs(x), abs(y)) for x, y in pts)
+    for deg in range(1, maxdeg + 1):
+        ms = [(i, j) for i in range(deg + 1) for j in range(deg + 1 - i)]
+        M = mp.matrix([[(x / sc) ** i * (y / sc) ** j for i, j in ms] for x, y in pts])
+        sv = sorted(abs(v) for v in mp.svd_r(M, compute_uv=False))
+        if sv[0] / sv[-1] < mp.mpf(10) ** -(mp.dps // 2):
+            return deg
+    return None
+
+
+@pytest.mark.slow
+def test_reversal_chains_double_the_implicit_degree():
+    """One reversal: line -> 2, vertex circle -> 4; two reversals (parallel or crossed borders): 4 and 8."""
+    mp = mpmath.mp
+    rng = random.Random(16)
+    R = 16
+    borders = {"V": (Side.W, (10, 0)), "V2": (Side.W, (20, 0)), "H": (Side.S, (0, 10))}
+    with mp.workdps(40):
+        line = lambda u: (12 + (u - 0.5) * 40 * mp.cos(0.7), 8 + (u - 0.5) * 40 * mp.sin(0.7))  # noqa: E731
+        circ = lambda u: (20 + R * mp.cos(2 * mp.pi * u), 20 + R * mp.sin(2 * mp.pi * u))  # noqa: E731
+        found = {}
+        for name, curve, chains in (("line", line, (["V"], ["H"], ["V", "V2"], ["V", "H"])),
+                                    ("circle", circ, (["V"], ["V", "H"]))):
+            for chain in chains:
+                pts = []
+                while len(pts) < 70:
+                    c, turn = curve(mp.mpf(rng.random())), "R"
+                    for b in reversed(chain):
+                        side, org = borders[b]
+                        F = C.frame(side, 10, org)
+                        if abs((c[0] - F.o[0]) * F.m[0] + (c[1] - F.o[1]) * F.m[1]) >= R:
+                            break
+                        c = C.reverse(side, *c, turn, 10, R, origin=org, ctx=mp)
+                        turn = "L" if turn == "R" else "R"
+                    else:
+                        pts.append(c)
+                found[f"{name} {'->'.join(chain)}"] = _implicit_degree(pts, 8, mp)
+    _report("lemma 6: implicit degree after reversals", **found)
+    assert found == {"line V": 2, "line H": 2, "line V->V2": 4, "line V->H": 4, "circle V": 4, "circle V->H": 8}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio", RATIOS)
+def test_piece_boundaries_are_arrangement_curves_deep(ratio):
+    """Lemma 3 on the axis commands and on 30° / 45° multiples as well, every ratio of RATIOS."""
+    rng = random.Random(100 + int(ratio * 10))
+    d = Fraction(10)
+    r = ratio * d
+    worst, n = 0.0, 0
+    for tc in (0, 45, 90, 120, 180, 225, 270, 300, Fraction(1234, 10), Fraction(35917, 100)):
+        for side in SIDES:
+            for turn in "LR":
+                curves = C.arrangement(side, turn, tc, d, r, ctx=FP)
+                for cstar, _, _ in _change_points(rng, d, r, Fraction(tc), side, turn, 20, 0.08 * float(d)):
+                    worst = max(worst, min(_dist(cv, *cstar) for cv in curves) / float(d))
+                    n += 1
+    _report(f"lemma 3 (deep): piece change points, r/d = {ratio}", cases=n, max_dist_over_d=worst)
+    assert n > 200 and worst < 1e-9, (n, worst)

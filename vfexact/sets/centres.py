@@ -328,12 +328,12 @@ def arrangement(entry: Side, turn, theta_c, d, r, *, origin=(0, 0), ctx=None) ->
     one, zero = _num(ctx, 1), _num(ctx, 0)
     sn, cs = sincos(theta_c, ctx)
     out: list[Line | Circle] = []
-    for name, (a, b), base in (("W", (one, zero), x0), ("E", (one, zero), x0 + d),
-                               ("S", (zero, one), y0), ("N", (zero, one), y0 + d)):
+    for name, vertical, base in (("W", True, x0), ("E", True, x0 + d), ("S", False, y0), ("N", False, y0 + d)):
+        a, b = (one, zero) if vertical else (zero, one)
         out.append(Line(a, b, base - r, f"tangent to side line {name} (centre on the low side)"))
         out.append(Line(a, b, base + r, f"tangent to side line {name} (centre on the high side)"))
         # q = c + σ r (sin θc, -cos θc) on the side line
-        shift = sg * r * sn if a == one else -sg * r * cs
+        shift = sg * r * sn if vertical else -sg * r * cs
         out.append(Line(a, b, base - shift, f"turn completes on side line {name}"))
     F = frame(entry, d, (x0, y0))
     for h, lab in ((Fraction(theta_c), "heading error 0"), (Fraction(theta_c) + 180, "tie (heading error 180)")):

@@ -1,11 +1,11 @@
-"""Turning-circle centre coordinates (docs/design-exact-sets.md, lemmas 1-5) against the reference simulator.
+"""Turning-circle centre coordinates (docs/design-exact-sets.md, lemmas 1-6) against the reference simulator.
 
 Every lemma is checked against ``vfexact.sim`` (closed-form arcs and
 segments, float64 and mpmath) and, where it names a cell-map quantity,
 against ``vfexact.cellmaps``: random cells with ``r < d``, ``r = d`` and
 ``r > d``, entries on all four sides, turns that complete inside the cell and
 turns that leave still turning.  The counterexamples that limit the lemmas
-as first stated are encoded as tests too (lemma 5: what a reversal does to
+as first stated are encoded as tests too (lemma 6: what a reversal does to
 lines and circles).
 """
 
@@ -120,6 +120,20 @@ def test_chart_exact_at_axis_headings():
     assert C.from_centre(Side.E, *c, "R", 10, 4)[0] == 2
 
 
+def test_segment_crossings_exact():
+    seg = ((0, 0), (10, 0))
+    F = Fraction
+    assert C.segment_crossings(C.Circle(F(5), F(3), F(5), "c"), *seg) == [F(1, 10), F(9, 10)]
+    assert C.segment_crossings(C.Line(F(1), F(0), F(7, 2), "x = 7/2"), *seg) == [F(7, 20)]
+    assert C.segment_crossings(C.Line(F(0), F(1), F(0), "y = 0"), *seg) is None  # the segment lies on it
+    assert C.segment_crossings(C.Line(F(0), F(1), F(1), "y = 1"), *seg) == []
+    assert C.segment_crossings(C.Circle(F(5), F(6), F(5), "far"), *seg) == []
+    with pytest.raises(ValueError):
+        C.segment_crossings(C.Circle(F(5), F(1), F(2), "irrational"), *seg)  # t = (5 ± sqrt 3) / 10
+    (t0, t1) = C.segment_crossings(C.Circle(F(5), F(1), F(2), "irrational"), *seg, ctx=mpmath.iv)
+    assert (5 - mpmath.sqrt(3)) / 10 in t0 and (5 + mpmath.sqrt(3)) / 10 in t1
+
+
 def test_chart_injective_counterexample_needs_inward_headings():
     """The injectivity proof needs the open inward half circle: with an outward heading it fails."""
     d, r = 10, 3
@@ -130,7 +144,7 @@ def test_chart_injective_counterexample_needs_inward_headings():
 
 
 # ---------------------------------------------------------------------------
-# Lemma 1 (chain): a C piece keeps the centre; a reversal maps it to 2p - c
+# Lemma 2: a C piece keeps the centre; lemma 6: a reversal maps it to 2p - c
 # ---------------------------------------------------------------------------
 
 
@@ -163,7 +177,7 @@ def test_c_piece_keeps_the_centre_single_cells():
                 n += 1
     # C and CS paths, left and right, with r < d and r > d all occurred
     assert {k[0] for k in kinds} == {"L", "R", "LS", "RS"}
-    _report("lemma 1: C piece keeps the centre (float64)", cases=n, max_dist_over_d=worst)
+    _report("lemma 2: C piece keeps the centre (float64)", cases=n, max_dist_over_d=worst)
     assert n > 600 and worst < 1e-12, (n, worst)
 
 
@@ -188,7 +202,7 @@ def test_c_piece_keeps_the_centre_at_50_digits():
                 c1 = C.centre(side2, s2, h2, p.path_type, d, r, origin=org, ctx=mp)
                 worst = max(worst, abs(c0[0] - c1[0]) + abs(c0[1] - c1[1]))
                 n += 1
-    _report("lemma 1: C piece keeps the centre (50 digits)", cases=n, max_dist=float(worst))
+    _report("lemma 2: C piece keeps the centre (50 digits)", cases=n, max_dist=float(worst))
     assert n >= 15 and worst < mp.mpf(10) ** -40, (n, worst)
 
 
@@ -247,14 +261,33 @@ def test_chains_same_direction_identity_and_reversal_reflection():
                     cr = C.reverse(side, *ca, ta, d, r, origin=(i * d, j * d), ctx=FP)
                     worst_rev = max(worst_rev, math.dist(cr, cb) / d)
                     n_rev += 1
-    _report("lemma 1: chains in simulated trajectories", same_direction=n_same, reversals=n_rev,
+    _report("lemmas 2 and 6: chains in simulated trajectories", same_direction=n_same, reversals=n_rev,
             max_same_over_d=worst_same, max_reversal_over_d=worst_rev)
     assert n_same > 100 and n_rev > 100, (n_same, n_rev)
     assert worst_same < 1e-12 and worst_rev < 1e-9, (worst_same, worst_rev)
 
 
+def test_same_direction_loop_has_the_identity_return_map():
+    """A 2 x 2 block whose commands stay ahead of a circle about its centre vertex: circles near it are periodic
+    orbits of one turn direction (LOOP, safe); every piece of the orbit has the same centre (lemma 2)."""
+    sc = Scenario.from_rows([[315, 225], [45, 135]], cell_size=10, turn_radius=6, outside="exit")
+    rng = random.Random(17)
+    n, worst, kinds = 0, 0.0, set()
+    for _ in range(60):
+        cx, cy = 10 + rng.uniform(-1, 1), 10 + rng.uniform(-1, 1)
+        sg = rng.choice((1, -1))
+        phi = rng.uniform(0, 2 * math.pi)
+        res = simulate(sc, cx + sg * 6 * math.sin(phi), cy - sg * 6 * math.cos(phi), phi)
+        assert res.outcome.value == "loop"
+        kinds |= {p.kind for p in res.pieces}
+        worst = max(worst, max(math.dist((cx, cy), (float(p.center[0]), float(p.center[1]))) for p in res.pieces))
+        n += 1
+    _report("lemma 2: same-direction loops", orbits=n, max_centre_drift=worst, kinds=sorted(kinds))
+    assert kinds == {"L", "R"} and worst < 1e-12
+
+
 # ---------------------------------------------------------------------------
-# Lemma 2: inside one cell, the piece changes only on the lines and corner circles of arrangement()
+# Lemma 3: inside one cell, the piece changes only on the lines and corner circles of arrangement()
 # ---------------------------------------------------------------------------
 
 
@@ -318,7 +351,7 @@ def test_piece_boundaries_are_arrangement_curves(ratio):
                     labels.add(best.label.split(" (")[0].split(" along")[0])
                     worst = max(worst, dist / float(d))
                     n += 1
-    _report(f"lemma 2: piece change points, r/d = {ratio}", cases=n, max_dist_over_d=worst, curves=sorted(labels))
+    _report(f"lemma 3: piece change points, r/d = {ratio}", cases=n, max_dist_over_d=worst, curves=sorted(labels))
     assert n > 60 and worst < 1e-9, (n, worst)
     # several kinds of curve carry changes (tangency, completion, corner circles, corner rays)
     assert len(labels) >= 4, labels
@@ -358,7 +391,7 @@ def test_cellmaps_theta_curves_lie_on_the_arrangement():
                             c = C.centre(side, s, th, piece.key.turn, d, r, ctx=FP)
                             worst = max(worst, min(_dist(k, *c) for k in curves) / float(d))
                             n += 1
-    _report("lemma 2: cellmaps Theta curves in centre space", points=n, max_dist_over_d=worst)
+    _report("lemma 3: cellmaps Theta curves in centre space", points=n, max_dist_over_d=worst)
     assert n > 500 and worst < 1e-9, (n, worst)
 
 
@@ -382,7 +415,7 @@ def test_interval_arrangement_and_chart_enclose_high_precision_values():
 
 
 # ---------------------------------------------------------------------------
-# Lemma 3: the CS exit is affine in the centre; the preimage of an exit interval is a strip
+# Lemma 4: the CS exit is affine in the centre; the preimage of an exit interval is a strip
 # ---------------------------------------------------------------------------
 
 
@@ -408,7 +441,7 @@ def test_cs_exit_affine_against_sim_and_cellmaps():
                 lev = float(piece.level(s, th, FLOAT))
                 worst_level = max(worst_level, abs(lev - C.cs_level(*c, turn, tc, r, ctx=FP)) / float(d))
                 n += 1
-    _report("lemma 3: CS exit affine", cases=n, max_vs_sim_over_d=worst_sim, max_vs_cellmaps_level_over_d=worst_level)
+    _report("lemma 4: CS exit affine", cases=n, max_vs_sim_over_d=worst_sim, max_vs_cellmaps_level_over_d=worst_level)
     assert n > 400 and worst_sim < 1e-12 and worst_level < 1e-12, (n, worst_sim, worst_level)
 
 
@@ -431,13 +464,13 @@ def test_cs_exact_for_axis_commands():
 
 
 # ---------------------------------------------------------------------------
-# Lemma 4: exact-heading arrivals: centres on a segment; their fate changes at arrangement points
+# Lemma 5: exact-heading arrivals: centres on a segment; their fate changes at arrangement points
 # ---------------------------------------------------------------------------
 
 
 def test_exact_heading_segments_and_their_change_points():
     rng = random.Random(9)
-    n, worst, n_tie = 0, 0.0, 0
+    n, worst, n_tie, worst_t, n_inner = 0, 0.0, 0, 0.0, 0
     for d, r, tc in [(10, 6, Fraction(37)), (10, 10, Fraction(90)), (10, 16, Fraction(200)), (1, Fraction(1, 2), 300)]:
         for side in SIDES:
             lo, hi = HEADING_RANGE_DEG[side]
@@ -451,7 +484,9 @@ def test_exact_heading_segments_and_their_change_points():
                 n_tie += e == 180
                 for turn in turns:
                     (a0, a1) = C.heading_segment(side, h, turn, d, r, ctx=FP)
-                    curves = C.arrangement(side, turn, tc, d, r, ctx=FP)
+                    # the lines that contain the segment (its own heading line) say nothing about where on it
+                    curves = [k for k in C.arrangement(side, turn, tc, d, r, ctx=FP)
+                              if C.segment_crossings(k, a0, a1, ctx=FP) is not None]
 
                     def lab(s):
                         x, y = border_xy(0, 0, side, s, float(d))
@@ -476,13 +511,21 @@ def test_exact_heading_segments_and_their_change_points():
                         seg = (a0[0] + t * (a1[0] - a0[0]), a0[1] + t * (a1[1] - a0[1]))
                         assert math.dist(c, seg) < 1e-12 * float(d)
                         worst = max(worst, min(_dist(k, *c) for k in curves) / float(d))
+                        # and it is one of the segment's crossings with the arrangement (segment_crossings)
+                        # (or an end of the segment: an entry at a corner, on the circles about the side's ends,
+                        # which float64 may put just outside [0, 1])
+                        ts = [0.0, 1.0] + [t for k in curves for t in (C.segment_crossings(k, a0, a1, ctx=FP) or [])]
+                        worst_t = max(worst_t, min(abs(t - sm / float(d)) for t in ts))
+                        n_inner += 0 < sm < float(d) * (1 - 1e-6) and sm > 1e-6 * float(d)
                         n += 1
-    _report("lemma 4: exact-heading change points", cases=n, ties=n_tie, max_dist_over_d=worst)
+    _report("lemma 5: change points at segment_crossings", inside_the_segment=n_inner, max_param_err=worst_t)
+    assert worst_t < 1e-7 and n_inner > 20, (worst_t, n_inner)
+    _report("lemma 5: exact-heading change points", cases=n, ties=n_tie, max_dist_over_d=worst)
     assert n > 20 and n_tie >= 4 and worst < 1e-7, (n, n_tie, worst)
 
 
 # ---------------------------------------------------------------------------
-# Lemma 5: what a reversal does to the curves of the next cell (refines "quartic")
+# Lemma 6: what a reversal does to the curves of the next cell (refines "quartic")
 # ---------------------------------------------------------------------------
 
 
@@ -545,7 +588,7 @@ def test_reversal_pulls_lines_back_to_ellipse_arcs_not_quartics():
             (x0, y0), (x1, y1), (x2, y2) = pts[0], pts[len(pts) // 2], pts[-1]
             if abs((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)) > 1e-6 * r * r:
                 n_not_line += 1
-    _report("lemma 5: lines through a reversal", max_conic_residual=worst_conic, lines_not_straight=n_not_line)
+    _report("lemma 6: lines through a reversal", max_conic_residual=worst_conic, lines_not_straight=n_not_line)
     assert worst_conic < 1e-9 and n_not_line > 50, (worst_conic, n_not_line)
 
 
@@ -582,7 +625,7 @@ def test_reversal_of_corner_circles():
                 sel = [pts[i * (len(pts) - 1) // 5] for i in range(6)]
                 if _conic_residual(sel) > 1e-6:
                     n_quartic += 1
-    _report("lemma 5: corner circles through a reversal", max_residual=worst, end_circles=n_end,
+    _report("lemma 6: corner circles through a reversal", max_residual=worst, end_circles=n_end,
             not_conics=n_quartic)
     assert worst < 1e-9 and n_end > 40 and n_quartic > 10, (worst, n_end, n_quartic)
 

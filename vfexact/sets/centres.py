@@ -5,7 +5,7 @@ direction ``σ`` (``+1`` left, ``-1`` right) has the turn circle of radius
 ``r`` with centre ``c = p(s) + σ r n(θ)``, ``n(θ) = (-sin θ, cos θ)``.  While
 the vehicle keeps turning the same way the centre does not move, so in these
 coordinates a chain of same-direction arcs is the identity.  This module holds
-the transforms (``docs/design-exact-sets.md``, lemmas 1-4):
+the transforms (``docs/design-exact-sets.md``, lemmas 1-6):
 
 * :func:`centre` and :func:`from_centre`: the chart ``(s, θ) <-> c`` of one
   border and one turn direction, and :func:`in_chart`, its image;
@@ -15,7 +15,8 @@ the transforms (``docs/design-exact-sets.md``, lemmas 1-4):
 * :func:`completion_point`, :func:`cs_level`, :func:`cs_exit_position`: the
   turn-then-straight map, affine in ``c``;
 * :func:`arrangement`: the lines and radius-``r`` circles that cut one cell's
-  centre space into pieces.
+  centre space into pieces, and :func:`segment_crossings`, where a segment
+  (a heading segment) meets one of them.
 
 Arithmetic.  Every function takes ``ctx``: ``None`` for exact
 :class:`~fractions.Fraction` arithmetic (it raises :class:`ValueError` where
@@ -40,6 +41,7 @@ from ..geometry import HEADING_RANGE_DEG, Side
 __all__ = [
     "Frame", "frame", "exact_sincos", "sincos", "centre", "from_centre", "in_chart", "reverse",
     "heading_segment", "completion_point", "cs_level", "cs_exit_position", "Line", "Circle", "arrangement",
+    "segment_crossings",
 ]
 
 
@@ -223,7 +225,7 @@ def from_centre(side: Side, cx, cy, turn, d, r, *, origin=(0, 0), ctx=None):
 
 
 def reverse(side: Side, cx, cy, turn, d, r, *, origin=(0, 0), ctx=None):
-    """The centre of the opposite turn at the border point of the ``turn`` circle ``c``: ``2p - c`` (lemma 5).
+    """The centre of the opposite turn at the border point of the ``turn`` circle ``c``: ``2p - c`` (lemma 6).
 
     Closed form in ``c``: ``c' = c + 2 σ ε sqrt(r² - b²) t - 2 b m`` in the
     side's frame (reflection of the normal component, shift along the side).
@@ -239,7 +241,7 @@ def reverse(side: Side, cx, cy, turn, d, r, *, origin=(0, 0), ctx=None):
 
 
 def heading_segment(side: Side, theta, turn, d, r, *, origin=(0, 0), ctx=None):
-    """Endpoints (``s = 0`` and ``s = d``) of the centres of heading ``θ`` along ``side`` (lemma 4).
+    """Endpoints (``s = 0`` and ``s = d``) of the centres of heading ``θ`` along ``side`` (lemma 5).
 
     ``c(s) = p(s) + σ r n(θ)``: a segment parallel to the side, of length ``d``.
     """
@@ -258,7 +260,7 @@ def completion_point(cx, cy, turn, theta_c, r, *, ctx=None):
 def cs_level(cx, cy, turn, theta_c, r, *, ctx=None):
     """The level ``q_x sin θc - q_y cos θc`` of the straight part (``CellMap`` ``Piece.level``), affine in ``c``.
 
-    ``= c_x sin θc - c_y cos θc + σ r``: constant on lines of direction ``θc`` in centre space (lemma 3).
+    ``= c_x sin θc - c_y cos θc + σ r``: constant on lines of direction ``θc`` in centre space (lemma 4).
     """
     sg = _sigma(turn)
     sn, cs = sincos(theta_c, ctx)
@@ -269,7 +271,7 @@ def cs_exit_position(exit_side: Side, cx, cy, turn, theta_c, d, r, *, origin=(0,
     """Border coordinate ``s''`` at which the straight part after the turn meets the line of ``exit_side``.
 
     ``s'' = cross(q - o_X, u) / cross(t_X, u)`` with ``u = (cos θc, sin θc)``:
-    affine in ``c`` (lemma 3).  For the east side of the local cell this is
+    affine in ``c`` (lemma 4).  For the east side of the local cell this is
     ``s'' = -tan θc c_x + c_y + d tan θc - σ r sec θc``.  Whether the ray
     leaves through ``exit_side`` first is the piece's condition, not tested here.
     """
@@ -311,7 +313,7 @@ class Circle:
 
 
 def arrangement(entry: Side, turn, theta_c, d, r, *, origin=(0, 0), ctx=None) -> list[Line | Circle]:
-    """Every curve on which the piece (first event, exit side, turn direction) of an entry can change (lemma 2).
+    """Every curve on which the piece (first event, exit side, turn direction) of an entry can change (lemma 3).
 
     For entries across ``entry`` turning ``turn`` in the cell with command
     ``θc``: the 8 tangency lines (distance ``r`` from a side line, either
@@ -346,3 +348,47 @@ def arrangement(entry: Side, turn, theta_c, d, r, *, origin=(0, 0), ctx=None) ->
         out.append(Line(sn, -cs, vx * sn - vy * cs - sg * r, f"straight part through corner ({vx}, {vy})"))
         out.append(Circle(vx, vy, r, f"arc through corner ({vx}, {vy})"))
     return out
+
+
+def segment_crossings(curve: Line | Circle, p0, p1, *, ctx=None):
+    """Parameters ``t`` in ``[0, 1]`` at which ``p0 + t (p1 - p0)`` lies on ``curve`` (lemma 5), sorted.
+
+    Lines give at most one root (linear), circles at most two (quadratic).
+    Returns ``None`` when the segment lies on the line.  With ``ctx=None``
+    the data must be rational and a circle's discriminant a rational square
+    (else :class:`ValueError`); on ``mpmath.iv`` every root is an enclosure
+    and a root is kept when its enclosure meets ``[0, 1]``.
+    """
+    x0, y0 = (_num(ctx, v) for v in p0)
+    x1, y1 = (_num(ctx, v) for v in p1)
+    dx, dy = x1 - x0, y1 - y0
+    if isinstance(curve, Line):
+        den = curve.a * dx + curve.b * dy
+        val = curve.value(x0, y0)
+        if _is_zero(den):
+            return None if _is_zero(val) else []
+        roots = [-val / den]
+    else:
+        ex, ey = x0 - _num(ctx, curve.vx), y0 - _num(ctx, curve.vy)
+        qa = dx * dx + dy * dy
+        qb = 2 * (dx * ex + dy * ey)
+        qc = ex * ex + ey * ey - _num(ctx, curve.rad) ** 2
+        disc = qb * qb - 4 * qa * qc
+        if _tri_pos(disc, strict=False) is False:
+            return []
+        if ctx is not None and _tri_pos(disc) is None:  # an enclosure reaching below 0
+            disc = ctx.mpf([0, disc.b]) if hasattr(disc, "b") else max(disc, 0)
+        root = _sqrt(ctx, disc)
+        roots = [(-qb - root) / (2 * qa), (-qb + root) / (2 * qa)]
+    out = []
+    for t in roots:
+        lo, hi = (t.a, t.b) if hasattr(t, "a") else (t, t)
+        if hi >= 0 and lo <= 1:
+            out.append(t)
+    return sorted(out, key=lambda t: t.a if hasattr(t, "a") else t)
+
+
+def _is_zero(x) -> bool:
+    if hasattr(x, "a"):
+        return bool(x.a == 0 and x.b == 0)
+    return x == 0

@@ -890,3 +890,46 @@ def test_piece_boundaries_are_arrangement_curves_deep(ratio):
                     n += 1
     _report(f"lemma 3 (deep): piece change points, r/d = {ratio}", cases=n, max_dist_over_d=worst)
     assert n > 200 and worst < 1e-9, (n, worst)
+
+
+def test_single_cell_south_border_in_centre_coordinates():
+    """The south border of examples/single-cell: every entry turns right (θc = 0, θ in (0°, 180°)).  In centre
+    coordinates B is the west-border set plus one tangency line: an entry heading west of north (c_y > 0) must
+    not reach the map's west edge first (c_x >= r, the circle clears x = 0).  Area 1.2470 m·rad by the README."""
+    import pathlib
+
+    from vfexact.scenario import loads_scenario
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / "single-cell" / "scenario.json"
+    sc = loads_scenario(path.read_text())
+
+    def unsafe(c):
+        return (c[1] <= 0 or c[0] >= 5) and _west_unsafe(c, "R", 1, 5)
+
+    rng = random.Random(18)
+    n_unsafe = 0
+    for _ in range(1500):
+        s, th = rng.uniform(0, 1), math.radians(rng.uniform(0.1, 179.9))
+        c = C.centre(Side.S, s, th, "R", 1, 5, ctx=FP)
+        want = simulate(sc, s, 0.0, th).unsafe
+        assert unsafe(c) == want, (s, th, c)
+        n_unsafe += want
+    mp = mpmath.mp
+    with mp.workdps(20):
+        r = mp.mpf(5)
+
+        def length(cy):  # the c_x-length of B at height c_y, over S(c_y) (lemma 1's area element)
+            S = mp.sqrt(r * r - cy * cy)
+            lo, hi = (max(S, r) if cy > 0 else S), 1 + S  # the chart: c_x in [S, 1 + S]
+            tot = mp.mpf(0)
+            if cy + r <= 1:  # completes first (c_x < 1), straight part below the corner
+                tot += max(mp.mpf(0), min(hi, 1) - lo)
+            if cy <= 1:  # reaches x = 1 turning, outside the corner circle
+                w = r * r - (cy - 1) ** 2
+                tot += max(mp.mpf(0), hi - max(lo, 1 + mp.sqrt(w) if w > 0 else mp.mpf(1)))
+            return tot / S
+
+        area = mp.quad(length, list(range(-5, 6)))
+    _report("single-cell south border", configurations=1500, unsafe=n_unsafe, area=float(area))
+    assert 100 < n_unsafe < 1400
+    assert abs(area - mp.mpf("1.2470")) < 5e-5  # the closed form of examples/single-cell/README.md

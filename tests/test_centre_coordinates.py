@@ -32,7 +32,8 @@ RATIOS = (Fraction(3, 10), Fraction(1, 2), Fraction(1), Fraction(8, 5), Fraction
 
 def _report(what, **numbers):
     """The measured numbers of a lemma (shown with ``pytest -s``; docs/design-exact-sets.md quotes them)."""
-    print(f"\n[{what}] " + ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in numbers.items()))
+    parts = (f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in numbers.items())
+    print(f"\n[{what}] " + ", ".join(parts))
 
 
 def _cells(rng, n):
@@ -446,7 +447,7 @@ def test_cs_exit_affine_against_sim_and_cellmaps():
 
 
 def test_cs_exit_constant_of_the_design_note():
-    """d = 10, r = 6, θc = 37°, left, east exit: s'' = -tan θc c_x + c_y + (d tan θc - r sec θc), constant 0.0227."""
+    """d = 10, r = 6, θc = 37°, left, east exit: s'' = -tan θc c_x + c_y + (d tan θc - r sec θc), const 0.0227."""
     k = C.cs_exit_position(Side.E, 0, 0, "L", Fraction(37), 10, 6, ctx=mpmath.mp)
     t = mpmath.tan(mpmath.radians(37))
     assert abs(k - (10 * t - 6 / mpmath.cos(mpmath.radians(37)))) < 1e-14
@@ -673,7 +674,8 @@ def test_vertical_reversal_chains_are_shears():
 
 
 def test_chart_area_element():
-    """|det ∂c/∂(s, θ)| = r sin(θ - low) = sqrt(r² - b²): areas in m·rad are ∫∫ dA / sqrt(r² - b²) in centre space."""
+    """|det ∂c/∂(s, θ)| = r sin(θ - low) = sqrt(r² - b²): areas in m·rad are ∫∫ dA / sqrt(r² - b²) in centre
+    space."""
     rng = random.Random(14)
     worst = 0.0
     h = 1e-6

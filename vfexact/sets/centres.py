@@ -32,6 +32,7 @@ chain identity hold across cells.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -134,8 +135,6 @@ def _sqrt(ctx, v):
 
 
 def _isqrt(n: int) -> int | None:
-    import math
-
     k = math.isqrt(n)
     return k if k * k == n else None
 
@@ -152,7 +151,7 @@ def centre(side: Side, s, theta, turn, d, r, *, origin=(0, 0), ctx=None):
 
 
 def _coords(F: Frame, cx, cy):
-    """``(a, b)`` with ``c - o = a t + b m``."""
+    """Frame coordinates ``(a, b)`` with ``c - o = a t + b m`` (``(α, ν)`` in docs/design-exact-sets.md)."""
     ax, ay = cx - F.o[0], cy - F.o[1]
     return ax * F.t[0] + ay * F.t[1], ax * F.m[0] + ay * F.m[1]
 
@@ -203,9 +202,10 @@ def from_centre(side: Side, cx, cy, turn, d, r, *, origin=(0, 0), ctx=None):
     """The configuration ``(s, θ)`` (metres, radians) whose ``turn`` circle has centre ``c`` (lemma 1).
 
     ``p`` is the point of the circle on the side line at which the turn moves
-    into the cell, ``θ`` the tangent heading there: ``s = a + σ ε sqrt(r² - b²)``
-    and ``θ = low + acos(b / (σ r))``, ``low`` the low end of the side's
-    heading range, ``(a, b)`` the frame coordinates of ``c``.  Needs ``c`` in the chart's image (:func:`in_chart`); ``θ`` is
+    into the cell, ``θ`` the tangent heading there:
+    ``s = a + σ ε sqrt(r² - b²)`` and ``θ = low + acos(b / (σ r))``, ``low``
+    the low end of the side's heading range, ``(a, b)`` the frame coordinates
+    of ``c``.  Needs ``c`` in the chart's image (:func:`in_chart`); ``θ`` is
     returned in ``HEADING_RANGE_DEG[side]`` (radians).  ``ctx=None`` returns
     ``s`` exactly (when the square root is rational) and ``θ`` as ``None``.
     """

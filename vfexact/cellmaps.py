@@ -66,6 +66,7 @@ from .arith._base import Ops
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Tie
+from .turnrule import LEFT, RIGHT, turn_sigmas
 
 __all__ = ["CellMap", "Branch", "Undecided", "PieceKey", "Piece", "Curve", "ROTATION"]
 
@@ -385,12 +386,7 @@ class CellMap:
         return left, right
 
     def _turns_exact(self, side: Side, theta_deg: Fraction) -> list[str]:
-        e = (self.theta_c - theta_deg) % 360  # in [0, 360)
-        if e == 0:
-            return ["S"]
-        if e == 180:
-            return {Tie.LEFT: ["L"], Tie.RIGHT: ["R"], Tie.BOTH: ["L", "R"]}[self.tie]
-        return ["L"] if e < 180 else ["R"]
+        return [{LEFT: "L", RIGHT: "R"}.get(s, "S") for s in turn_sigmas(self.theta_c, theta_deg, self.tie)]
 
     def _arc_conditions(self, ops: Ops, side: Side, turn: str, s, th):
         """Condition, per actual exit side (and ``'T'``: turn completes first), that it is the first event."""

@@ -50,6 +50,7 @@ from .arith.vecint import IA, VECINT, TriArray
 from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg, first_events
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Scenario, Tie
+from .turnrule import LEFT, RIGHT, is_tie, turn_sigmas
 
 __all__ = ["SIDES", "SIDE_INDEX", "CellTable", "Candidates", "border_candidates", "interior_candidates"]
 
@@ -162,12 +163,7 @@ class CellTable:
         return hit
 
     def _turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
-        e = (self.theta_c[k] - Fraction(heading)) % 360
-        if e == 0:
-            return (TURN_S,)
-        if e == 180:
-            return {Tie.LEFT: (TURN_L,), Tie.RIGHT: (TURN_R,), Tie.BOTH: (TURN_L, TURN_R)}[self.tie]
-        return (TURN_L,) if e < 180 else (TURN_R,)
+        return tuple({LEFT: TURN_L, RIGHT: TURN_R}.get(s, TURN_S) for s in turn_sigmas(self.theta_c[k], heading, self.tie))
 
 
 @dataclass
@@ -886,7 +882,7 @@ def interior_candidates(T: CellTable, k, x, y, theta, x_hi=None, y_hi=None) -> t
         if t == (TURN_S,):
             straight_rows.append(r)
             left[r] = right[r] = False
-        elif T.theta_c[int(k[r])] == 180:  # a tie: the turns the tie rule allows
+        elif is_tie(T.theta_c[int(k[r])], Fraction(0)):  # a tie: the turns the tie rule allows
             left[r] = right[r] = False
             for code in t:
                 tie_rows[code].append(r)

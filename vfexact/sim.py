@@ -59,6 +59,7 @@ from typing import Any, Iterator
 from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text, heading_degrees
+from .turnrule import heading_error_deg, tie_sigmas
 
 __all__ = [
     "Outcome",
@@ -522,14 +523,12 @@ def _snap(ops, d, ex, ey, sides):
 def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, Any, bool]]:
     """The (sigma, turn amount, is_tie) continuations of heading ``h`` under command ``theta_c``."""
     if h.exact is not None:
-        e = (theta_c - h.exact) % 360
-        if e > 180:
-            e -= 360
+        e = heading_error_deg(theta_c, h.exact)
         if e == 0:
             return [(0, ops.zero, False)]
         if e == 180:
             amount = ops.pi
-            return [(s, amount, True) for s in _tie_sigmas(tie)]
+            return [(s, amount, True) for s in tie_sigmas(tie)]
         return [(1 if e > 0 else -1, ops.rad(abs(e)), False)]
     e = ops.mod2pi(ops.rad(theta_c) - h.rad)
     if e > ops.pi:
@@ -572,14 +571,6 @@ def _snap_heading(ops, theta_c: Fraction, h: _Heading) -> _Heading:
         _escalate(ops)
         return _exact_heading(ops, theta_c + 180)
     return h
-
-
-def _tie_sigmas(tie: Tie) -> tuple[int, ...]:
-    if tie is Tie.LEFT:
-        return (1,)
-    if tie is Tie.RIGHT:
-        return (-1,)
-    return (1, -1)
 
 
 # ---------------------------------------------------------------------------

@@ -27,6 +27,7 @@ import numpy as np
 
 from .scenario import CellKind, Outside, Scenario, Tie
 from .sim import Outcome, _FloatOps, deg_to_rad, exact_sincos, simulate
+from .turnrule import reflect_deg
 
 __all__ = ["run", "CODES", "build_tables", "Tables"]
 
@@ -97,8 +98,8 @@ def build_tables(sc: Scenario) -> Tables:
         den = den * q.denominator // math.gcd(den, q.denominator)
     # beyond 64-bit integers (headings with many decimal places) the same integers are Python ints
     cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64 if 720 * den < 2**53 else object)
-    refl_v = np.array([index[(180 - q) % 360] for q in cmds], dtype=np.int64)  # in a vertical line
-    refl_h = np.array([index[(-q) % 360] for q in cmds], dtype=np.int64)  # in a horizontal line
+    refl_v = np.array([index[reflect_deg(q, False)] for q in cmds], dtype=np.int64)  # in a vertical line
+    refl_h = np.array([index[reflect_deg(q, True)] for q in cmds], dtype=np.int64)  # in a horizontal line
     return Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
 
 

@@ -79,6 +79,7 @@ import numpy as np
 from . import engine as E
 from .errors import InputError
 from .budget import Budget
+from .turnrule import reflect_deg
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
 from .verdicts import Verdict, as_points, cell_table, kind_grid, predecide, result_html, result_repr
@@ -303,8 +304,7 @@ class _Layout:
             if lo < h < hi:
                 out.append(h)
         q = Fraction(sc.heading(i, j))
-        refl = (180 - q) if not side.horizontal else (-q)
-        h = normalise_on_side(side, refl % 360)
+        h = normalise_on_side(side, reflect_deg(q, side.horizontal))
         if lo < h < hi and h not in out:
             out.append(h)
         return out
@@ -320,7 +320,7 @@ class _Layout:
             tb = int(self.target_bid[k, a])
             hit = -1
             if tb >= 0:
-                h = normalise_on_side(side.opposite, ((180 - q) if not side.horizontal else -q) % 360)
+                h = normalise_on_side(side.opposite, reflect_deg(q, side.horizontal))
                 hit = self.heads[tb].index(h) if h in self.heads[tb] else -1
             self._chord[key] = hit
         return hit

@@ -30,8 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from hostile.check import check_map_isolated, run_cli  # noqa: E402
 from hostile.generate import generate_map, map_features  # noqa: E402
 
-N_MAPS = 128
-STARTS_PER_MAP = 440
+N_MAPS = 160
+STARTS_PER_MAP = 400
 CHUNKS = 16
 #: maps also run through ``vfexact verify``: the first ones with 30-digit headings, and a spread of others
 CLI_MAPS = 6

@@ -26,7 +26,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 import vfexact
 from vfexact import Outcome, simulate

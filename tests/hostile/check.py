@@ -16,12 +16,17 @@ project's loader from its JSON text, runs ``vfexact.verify.verify`` and
 * every unsafe cell must have a confirmed witness inside it whose trajectory
   the 50-digit simulator confirms (else a **witness** failure);
 * an exception from the loader, ``verify`` or ``classify`` is a **crash**; a
-  verification (verify + classify) over :data:`MAX_SECONDS` or a process over
-  :data:`MAX_MB` of resident memory is a **budget** failure.
+  verification (verify + classify) over :data:`MAX_SECONDS` of CPU time (it
+  runs in one process, so on an idle machine that is its wall time; CPU time
+  keeps the budget meaningful on a shared one) or a process over
+  :data:`MAX_MB` of resident memory is a **budget** failure;
+* a contradiction where the simulator is provably wrong (its start lies, in
+  exact arithmetic, in no cell it claims to touch) is reported as a
+  **simulator** failure instead: the reference must be fixed.
 
-:func:`check_map_isolated` runs :func:`check_map` in a fresh process (forked
-from a server that has vfexact imported), which enforces the budgets with a
-watchdog and measures the process's peak memory.  :func:`run_cli` runs
+:func:`check_map_isolated` runs :func:`check_map` in a fresh Python process
+(``python -m hostile.check --child SEED N``), which enforces the budgets with
+a watchdog; its peak memory comes from ``wait4``.  :func:`run_cli` runs
 ``vfexact verify MAP --out DIR`` in a subprocess and reports a nonzero exit
 or a traceback as a **cli** failure.
 
@@ -33,7 +38,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing
 import os
 import subprocess
 import sys
@@ -44,11 +48,10 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
 
 from .generate import Start, generate_map, generate_starts, map_features, scenario_json
 
-MAX_SECONDS = 60.0  #: budget of one verification (verify + classify) of a map of <= 64 cells
+MAX_SECONDS = 60.0  #: budget of one verification (verify + classify) of a map of <= 64 cells, in CPU seconds
 MAX_MB = 500.0  #: budget of the peak resident memory of the process running it
 #: verifier settings: coarse boxes keep every map fast; soundness does not depend on them
 SETTINGS = dict(s_boxes=12, heading_boxes=12, line_boxes=48, samples_per_cell=16, max_crossings=100)
@@ -60,7 +63,7 @@ SAFE_OUTCOMES = ("exit", "goal", "loop")
 class Problem:
     """One failure of the tier, with what is needed to reproduce it."""
 
-    kind: str  # contradiction | cell | witness | crash | budget | cli
+    kind: str  # contradiction | cell | witness | crash | budget | cli | simulator (a fault of the reference)
     seed: int
     scenario: str  # JSON text
     detail: str
@@ -98,8 +101,9 @@ class MapReport:
     sim_rechecked: int = 0  # runs re-done at 50 digits (disagreements, accusations of safe cells)
     sim_overruled: int = 0  # disagreements the 50-digit run resolved in the verifier's favour
     witnesses_checked: int = 0
-    seconds_verify: float = 0.0
+    seconds_verify: float = 0.0  # CPU seconds (the run is one process: on an idle machine, also wall seconds)
     seconds_classify: float = 0.0
+    wall_seconds_run: float = 0.0
     seconds_check: float = 0.0
     peak_mb: float = 0.0
     problems: list[Problem] = field(default_factory=list)
@@ -125,6 +129,27 @@ def _closed_cells(sc, x: float, y: float) -> list[tuple[int, int]]:
     ci = [i - 1, i] if fx == i * d else [i]
     cj = [j - 1, j] if fy == j * d else [j]
     return [(a, b) for a in ci for b in cj if sc.in_map(a, b) and sc.heading(a, b) is not None]
+
+
+def _simulator_misplaced(sc, x: float, y: float, reason: str) -> str | None:
+    """Why the simulator's "the start point touches ..." is wrong, if it is (decided on exact fractions)."""
+    from vfexact.scenario import CellKind, Outside
+
+    if not reason.startswith("the start point touches"):
+        return None
+    d = sc.d
+    fx, fy = Fraction(x), Fraction(y)
+    i, j = math.floor(fx / d), math.floor(fy / d)
+    ci = [i - 1, i] if fx == i * d else [i]
+    cj = [j - 1, j] if fy == j * d else [j]
+    for a in ci:
+        for b in cj:
+            if sc.in_map(a, b) and sc.kind(a, b) is CellKind.OBSTACLE:
+                return None
+            if not sc.in_map(a, b) and sc.outside is Outside.OBSTACLE:
+                return None
+    cells = [(a, b) for a in ci for b in cj]
+    return f"exactly, the start lies in the closed cell(s) {cells} only, none of them an obstacle or the geofence"
 
 
 def _peak_mb() -> float:
@@ -175,15 +200,16 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
     starts: list[Start] = generate_starts(doc, seed, n_starts)
     rep.starts = len(starts)
     pts = np.array([(s.x, s.y, s.theta) for s in starts], dtype=float)
-    t0 = time.perf_counter()
+    t0, w0 = time.process_time(), time.perf_counter()
     stage = "verify"
     try:
         res = verify(sc, VerifySettings(**SETTINGS), workers=1)
-        rep.seconds_verify = time.perf_counter() - t0
+        rep.seconds_verify = time.process_time() - t0
         stage = "classify"
-        t1 = time.perf_counter()
+        t1 = time.process_time()
         verdicts = res.classify(pts, workers=1)
-        rep.seconds_classify = time.perf_counter() - t1
+        rep.seconds_classify = time.process_time() - t1
+        rep.wall_seconds_run = time.perf_counter() - w0
     except Exception:
         problem("crash", f"{stage} raised:\n{traceback.format_exc()}")
         return rep
@@ -191,7 +217,7 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
         rep.peak_mb = _peak_mb()
         if on_verified is not None:
             on_verified()
-    t2 = time.perf_counter()
+    t2 = time.process_time()
     status = {c: res.cell_status(*c) for c in sc.free_cells()}
     for v in status.values():
         _bump(rep.cell_status, v)
@@ -212,7 +238,11 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
             r50 = sim(s, 50)
             truth = r50.outcome.value
             if _contradicts(v, truth):
-                problem("contradiction", f"verdict {v!r} contradicted by the simulator", start=(s.x, s.y, s.theta),
+                fault = _simulator_misplaced(sc, s.x, s.y, r50.reason)
+                detail = f"verdict {v!r} contradicted by the simulator"
+                if fault:
+                    detail += f" -- but the simulator is wrong here: {fault}"
+                problem("simulator" if fault else "contradiction", detail, start=(s.x, s.y, s.theta),
                         start_kind=s.kind, verifier=v,
                         simulator=f"{truth} at 50 digits (outcomes {sorted(o.value for o in r50.outcomes)}), "
                                   f"{outcome} in float64; {r50.reason}")
@@ -223,13 +253,15 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
         if outcome == "obstacle":
             safe_cells = [c for c in _closed_cells(sc, s.x, s.y) if status[c] == "safe"]
             if safe_cells:
-                if truth is None:
-                    rep.sim_rechecked += 1
-                    truth = sim(s, 50).outcome.value
-                if truth == "obstacle":
-                    problem("cell", f"cell(s) {safe_cells} reported safe contain a start that reaches the obstacle",
-                            start=(s.x, s.y, s.theta), start_kind=s.kind, verifier=f"{v} (cell safe)",
-                            simulator="obstacle at 50 digits")
+                rep.sim_rechecked += 1
+                r50 = sim(s, 50)
+                if r50.outcome.value == "obstacle":
+                    fault = _simulator_misplaced(sc, s.x, s.y, r50.reason)
+                    detail = f"cell(s) {safe_cells} reported safe contain a start that reaches the obstacle"
+                    if fault:
+                        detail += f" -- but the simulator is wrong here: {fault}"
+                    problem("simulator" if fault else "cell", detail, start=(s.x, s.y, s.theta), start_kind=s.kind,
+                            verifier=f"{v} (cell safe)", simulator=f"obstacle at 50 digits; {r50.reason}")
     for c, st in status.items():
         if st != "unsafe":
             continue
@@ -248,9 +280,9 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
             problem("witness", f"witness of unsafe cell {c} does not reach the obstacle at 50 digits",
                     start=(w.x, w.y, w.theta), start_kind=f"witness (exact heading {w.theta_deg_exact})",
                     verifier="unsafe", simulator=f"{r.outcome.value}; {r.reason}")
-    rep.seconds_check = time.perf_counter() - t2
+    rep.seconds_check = time.process_time() - t2
     if rep.seconds_run > MAX_SECONDS:
-        problem("budget", f"verify + classify took {rep.seconds_run:.1f} s (budget {MAX_SECONDS:.0f} s)")
+        problem("budget", f"verify + classify took {rep.seconds_run:.1f} CPU s (budget {MAX_SECONDS:.0f} s)")
     if rep.peak_mb > MAX_MB:
         problem("budget", f"peak memory {rep.peak_mb:.0f} MB (budget {MAX_MB:.0f} MB)")
     return rep
@@ -259,23 +291,28 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
 # -- one map in its own process ------------------------------------------------------------------
 
 
-def _child(conn, seed: int, n_starts: int) -> None:
-    """Forked process: check one map under a watchdog; send the MapReport (as a dict) back."""
+def _child(seed: int, n_starts: int) -> int:
+    """In a fresh process: check one map under a watchdog; print the MapReport as one line of JSON."""
     done = threading.Event()
-    t0 = time.perf_counter()
+    lock = threading.Lock()  # one report is printed, by the watchdog or by the check
+    t0 = time.process_time()
+
+    def emit(rep: MapReport) -> None:
+        sys.stdout.write("\n" + json.dumps(asdict(rep)) + "\n")
+        sys.stdout.flush()
 
     def watchdog():
         while not done.wait(0.05):
-            elapsed, rss = time.perf_counter() - t0, _rss_mb()
+            elapsed, rss = time.process_time() - t0, _rss_mb()
             if elapsed > MAX_SECONDS or rss > MAX_MB:
+                lock.acquire()
                 doc = generate_map(seed)
-                what = f"{elapsed:.1f} s" if elapsed > MAX_SECONDS else f"{rss:.0f} MB resident"
+                what = f"{elapsed:.1f} CPU s" if elapsed > MAX_SECONDS else f"{rss:.0f} MB resident"
                 rep = MapReport(seed, doc["name"], map_features(doc), seconds_verify=elapsed, peak_mb=_peak_mb())
                 rep.problems.append(Problem("budget", seed, scenario_json(doc),
                                             f"verify + classify stopped at {what} (budget {MAX_SECONDS:.0f} s, "
                                             f"{MAX_MB:.0f} MB)"))
-                conn.send(asdict(rep))
-                conn.close()
+                emit(rep)
                 os._exit(0)
 
     threading.Thread(target=watchdog, daemon=True).start()
@@ -286,19 +323,9 @@ def _child(conn, seed: int, n_starts: int) -> None:
         rep = MapReport(seed, doc["name"], map_features(doc))
         rep.problems.append(Problem("crash", seed, scenario_json(doc), f"the check raised:\n{traceback.format_exc()}"))
     done.set()
-    conn.send(asdict(rep))
-    conn.close()
-
-
-_CTX = None
-
-
-def _context():
-    global _CTX
-    if _CTX is None:
-        _CTX = multiprocessing.get_context("forkserver")
-        _CTX.set_forkserver_preload(["numpy", "mpmath", "vfexact.verify", "vfexact.sim", __name__])
-    return _CTX
+    with lock:
+        emit(rep)
+    return 0
 
 
 def _from_dict(d: dict) -> MapReport:
@@ -307,40 +334,69 @@ def _from_dict(d: dict) -> MapReport:
     return MapReport(**d, problems=probs)
 
 
-def check_map_isolated(seed: int, n_starts: int, timeout: float = 600.0) -> MapReport:
-    """:func:`check_map` in a fresh process: the budgets are enforced and the peak memory is the map's own."""
-    ctx = _context()
-    parent, child = ctx.Pipe(duplex=False)
-    p = ctx.Process(target=_child, args=(child, seed, n_starts))
-    p.start()
-    child.close()
-    try:
-        if parent.poll(timeout):
-            rep = _from_dict(parent.recv())
-        else:
-            doc = generate_map(seed)
-            rep = MapReport(seed, doc["name"], map_features(doc))
-            rep.problems.append(Problem("budget", seed, scenario_json(doc),
-                                        f"the map's check did not finish within {timeout:.0f} s"))
-    except EOFError:
-        doc = generate_map(seed)
-        rep = MapReport(seed, doc["name"], map_features(doc))
-        rep.problems.append(Problem("crash", seed, scenario_json(doc),
-                                    f"the checking process died (exit code {p.exitcode})"))
-    finally:
-        p.join(5)
-        if p.is_alive():
+def _run_limited(cmd: list[str], timeout: float, cwd: str | None = None):
+    """Run ``cmd``, killed after ``timeout`` wall seconds: (exit code, stdout, stderr, rusage, killed)."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        p = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=_env_for_vfexact(), cwd=cwd)
+        killed = threading.Event()
+
+        def kill():
+            killed.set()
             p.kill()
-            p.join()
-        parent.close()
+
+        timer = threading.Timer(timeout, kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(p.pid, 0)
+        finally:
+            timer.cancel()
+        p.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return (p.returncode, out.read().decode("utf-8", "replace"), err.read().decode("utf-8", "replace"),
+                usage, killed.is_set())
+
+
+def check_map_isolated(seed: int, n_starts: int, timeout: float = 1200.0) -> MapReport:
+    """:func:`check_map` in a fresh process (``python -m hostile.check --child``): the budgets are enforced by a
+    watchdog there, and the peak memory is the process's own (``wait4``)."""
+    here = str(Path(__file__).resolve().parent.parent)
+    code, out, err, usage, killed = _run_limited(
+        [sys.executable, "-m", "hostile.check", "--child", str(seed), str(n_starts)], timeout, cwd=here)
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    if lines and not killed:
+        rep = _from_dict(json.loads(lines[-1]))
+        rep.peak_mb = max(rep.peak_mb, usage.ru_maxrss / 1024)
+        if rep.peak_mb > MAX_MB and not any(p.kind == "budget" for p in rep.problems):
+            rep.problems.append(Problem("budget", seed, scenario_json(generate_map(seed)),
+                                        f"peak memory {rep.peak_mb:.0f} MB (budget {MAX_MB:.0f} MB)"))
+        return rep
+    doc = generate_map(seed)
+    rep = MapReport(seed, doc["name"], map_features(doc), peak_mb=usage.ru_maxrss / 1024)
+    if killed:
+        rep.problems.append(Problem("budget", seed, scenario_json(doc),
+                                    f"the map's check did not finish within {timeout:.0f} s"))
+    else:
+        rep.problems.append(Problem("crash", seed, scenario_json(doc),
+                                    f"the checking process died (exit code {code}):\n{err[-3000:]}"))
     return rep
 
 
 # -- the command line ------------------------------------------------------------------------
 
 
+def _env_for_vfexact() -> dict[str, str]:
+    """The environment for a ``python -m vfexact`` child that imports the vfexact this process imported."""
+    import vfexact
+
+    repo = str(Path(vfexact.__file__).resolve().parent.parent)
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([repo] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    return env
+
+
 def run_cli(seed: int, workdir: str | os.PathLike[str], timeout: float = 300.0) -> tuple[list[Problem], float, float]:
-    """``vfexact verify MAP --out DIR`` on map ``seed``: (problems, seconds, peak MB of the process)."""
+    """``vfexact verify MAP --out DIR`` on map ``seed``: (problems, CPU seconds, peak MB of the process)."""
     doc = generate_map(seed)
     text = scenario_json(doc)
     work = Path(workdir)
@@ -348,24 +404,17 @@ def run_cli(seed: int, workdir: str | os.PathLike[str], timeout: float = 300.0) 
     path.write_text(text, encoding="utf-8")
     cmd = [sys.executable, "-m", "vfexact", "verify", str(path), "--out", str(work / f"out-{seed}"),
            "--tol", "0.125", "--samples", "16", "--mc-samples", "20", "--quiet", "--workers", "1"]
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        t0 = time.perf_counter()
-        p = subprocess.Popen(cmd, stdout=out, stderr=err)
-        timer = threading.Timer(timeout, p.kill)
-        timer.start()
-        try:
-            _, status, usage = os.wait4(p.pid, 0)
-        finally:
-            timer.cancel()
-        p.returncode = os.waitstatus_to_exitcode(status)
-        seconds, mb = time.perf_counter() - t0, usage.ru_maxrss / 1024
-        err.seek(0)
-        stderr = err.read().decode("utf-8", "replace")
+    t0 = time.perf_counter()
+    code, _, stderr, usage, killed = _run_limited(cmd, timeout)
+    wall, mb = time.perf_counter() - t0, usage.ru_maxrss / 1024
+    seconds = usage.ru_utime + usage.ru_stime  # CPU seconds of the process (one worker)
     problems = []
-    if p.returncode != 0 or "Traceback" in stderr:
-        problems.append(Problem("cli", seed, text, f"`vfexact verify` exited {p.returncode}:\n{stderr[-3000:]}"))
+    if killed:
+        problems.append(Problem("budget", seed, text, f"`vfexact verify` killed after {wall:.0f} s"))
+    elif code != 0 or "Traceback" in stderr:
+        problems.append(Problem("cli", seed, text, f"`vfexact verify` exited {code}:\n{stderr[-3000:]}"))
     if seconds > MAX_SECONDS:
-        problems.append(Problem("budget", seed, text, f"`vfexact verify` took {seconds:.1f} s"))
+        problems.append(Problem("budget", seed, text, f"`vfexact verify` took {seconds:.1f} CPU s"))
     if mb > MAX_MB:
         problems.append(Problem("budget", seed, text, f"`vfexact verify` peaked at {mb:.0f} MB"))
     return problems, seconds, mb
@@ -374,6 +423,8 @@ def run_cli(seed: int, workdir: str | os.PathLike[str], timeout: float = 300.0) 
 def main(argv: list[str] | None = None) -> int:
     """``python -m hostile.check SEED [N_STARTS]``: check one map in this process and print its report."""
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--child":
+        return _child(int(argv[1]), int(argv[2]))
     seed = int(argv[0])
     n = int(argv[1]) if len(argv) > 1 else 500
     rep = check_map(seed, n)

@@ -728,7 +728,7 @@ def test_hidden_exact_tie_detector():
 
 
 def test_simulator_exact_tie_after_partial_turn():
-    """MODEL.md: at an error of exactly 180 degrees the tie rule decides (here: both -> unsafe)."""
+    """docs/model.md: at an error of exactly 180 degrees the tie rule decides (here: both -> unsafe)."""
     sc = Scenario.from_rows(_SCURVE_ROWS, cell_size=10, turn_radius=18, tie="both")
     for x in (17.5, 18.0, 18.5, 19.0):
         assert simulate(sc, x, 45, theta_deg=270).outcome is Outcome.OBSTACLE

@@ -149,7 +149,7 @@ def test_goal_and_exit_are_safe_sinks():
 
 
 def test_vertex_contact_makes_a_cell_unsafe():
-    """A cell touching an obstacle only at a corner is unsafe (MODEL.md) even with no True bin."""
+    """A cell touching an obstacle only at a corner is unsafe (docs/model.md) even with no True bin."""
     sc = vf.Scenario.from_rows([["#", "G"], ["G", 0]], cell_size=10, turn_radius=5, outside="exit")
     res = rasterize(sc, 1.0, 9)
     assert res.unsafe_bins() == 0  # every exit is a goal or the safe outside

@@ -199,7 +199,7 @@ def test_certification_section_states_model_settings_band_and_versions(small):
     res, mc, path, runs = small
     text = runs[0].read_text(encoding="utf-8")
     cert = text.split('<section id="certification">', 1)[1]
-    for needle in ("MODEL.md", "model-decisions.md", "never counted as safe", "50 significant digits",
+    for needle in ("docs/model.md", "model-decisions.md", "never counted as safe", "50 significant digits",
                    "statistical estimate", "outward-rounded", "Clopper", "undecided band", "inductive check",
                    "never proves a cell safe"):
         assert needle in cert, needle

@@ -20,7 +20,7 @@ import vfexact
 from vfexact import CellKind, Outside, Scenario, ScenarioError, Tie, VfexactError, load_scenario
 from vfexact.scenario import loads_scenario
 
-# The example of shared/spec/scenario.md.
+# The example scenario of the file format's specification (README.md, "Scenario files", describes it).
 SPEC_EXAMPLE = """{
   "vfexact": 1,
   "name": "corridor",

@@ -1,6 +1,6 @@
 """Hand-solved tests of the reference simulator (``vfexact.sim``).
 
-Every expected value below is derived on paper from ``shared/spec/MODEL.md``;
+Every expected value below is derived on paper from ``docs/model.md``;
 the derivation is written beside each case.  Conventions used throughout:
 
 * heading ``θ`` counter-clockwise from east; velocity ``(cos θ, sin θ)``;

@@ -1,7 +1,7 @@
 """vfexact: exact, certified safety verification of vector-field navigation policies.
 
 A fixed-wing aircraft follows a grid vector field of commanded headings with a
-bang-bang heading controller (``shared/spec/MODEL.md``).  vfexact answers from
+bang-bang heading controller (``docs/model.md``).  vfexact answers from
 which configurations ``(x, y, θ)`` it can reach restricted airspace.
 
 Public API:

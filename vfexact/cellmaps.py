@@ -2,7 +2,7 @@
 
 Within a free cell the command ``theta_c`` is constant, so the path from an
 entry configuration ``(side, s, theta)`` is one of S, L, R, LS, RS
-(``shared/spec/MODEL.md``) and its exit is given in closed form by the
+(``docs/model.md``) and its exit is given in closed form by the
 generated kernels (``vfexact/_generated/kernels.py``, derived in
 ``derivations/``).
 
@@ -100,7 +100,7 @@ class PieceKey:
 
     @property
     def path_type(self) -> str:
-        """The MODEL.md path type: ``'S'``, ``'L'``, ``'R'``, ``'LS'`` or ``'RS'``."""
+        """The docs/model.md path type: ``'S'``, ``'L'``, ``'R'``, ``'LS'`` or ``'RS'``."""
         if self.kind == "S":
             return "S"
         return self.turn + ("S" if self.kind == "CS" else "")

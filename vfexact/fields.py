@@ -6,7 +6,7 @@ scenario.  Commanded headings are exact decimals: each is built as an integer
 number of tenths of a degree and handed to the scenario as a
 :class:`decimal.Decimal` (``Decimal("33.3")``), so that :meth:`Scenario.to_json`
 writes it back exactly and equalities of headings (errors of exactly 0 and
-180 degrees, MODEL.md "ties") are meant, not accidents of rounding.
+180 degrees, docs/model.md "ties") are meant, not accidents of rounding.
 
 Every generated scenario has at least one free cell.
 

@@ -1,6 +1,6 @@
 """Grid geometry shared by every part of vfexact: sides, directed borders, border coordinates.
 
-Conventions (MODEL.md, "Border coordinates"):
+Conventions (docs/model.md, "Border coordinates"):
 
 * A **directed border** is ``(i, j, side)``: the cell ``(i, j)`` the vehicle
   moves *into*, and the side of that cell the border lies on.  Entering cell

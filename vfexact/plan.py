@@ -14,7 +14,7 @@ Frame and grid
 --------------
 Zones and the goal are in one local metric frame: ``x`` east, ``y`` north, in
 metres.  The scenario's cell ``(i, j)`` is the closed square
-``[i*d, (i+1)*d] x [j*d, (j+1)*d]`` (MODEL.md); in the zones' frame it is
+``[i*d, (i+1)*d] x [j*d, (j+1)*d]`` (docs/model.md); in the zones' frame it is
 ``[x0 + i*d, x0 + (i+1)*d] x [y0 + j*d, y0 + (j+1)*d]``, ``(x0, y0)`` the
 grid origin.  The origin is recorded in the scenario's ``name`` (the only
 free-text field of the file format) and in :attr:`PlanResult.origin`.
@@ -1123,7 +1123,7 @@ def plan(
         Headings are rounded to multiples of this many degrees (an exact
         decimal that divides 45; default 0.1).
     tie, outside:
-        The scenario's tie and outside rules (MODEL.md).  With
+        The scenario's tie and outside rules (docs/model.md).  With
         ``outside="obstacle"`` the map edge also repels unreachable cells.
     name:
         A label; the scenario's name is ``"{name}; grid origin x=X0 y=Y0 m"``

@@ -2,7 +2,7 @@
 
 What it computes
 ----------------
-Every directed border ``b = (i, j, side)`` into a free cell (MODEL.md,
+Every directed border ``b = (i, j, side)`` into a free cell (docs/model.md,
 "Border coordinates": the cell entered and the side of that cell the border
 lies on) gets a boolean raster of its configurations ``(s, θ)``: ``n_s`` bins
 in position times ``n_θ`` bins in heading, ``True`` meaning "the raster says
@@ -26,7 +26,7 @@ The propagation (Algorithm 1 with a worklist)
    ``lo + 90 (2 r + 1) / (n_θ k)`` degrees (``r`` its heading sub-row);
    where that is exactly the cell's command (straight flight) or its
    opposite (a tie), the sample is decided exactly.  Each sample is mapped
-   through its cell (one cell passage: S, L, R, LS or RS, MODEL.md) with the
+   through its cell (one cell passage: S, L, R, LS or RS, docs/model.md) with the
    vectorised float64 engine :mod:`vfexact.vecsim`; the samples at those
    exact coincidences and the measure-zero events that engine hands back
    (exits within rounding of a vertex, tangential grazes, errors within
@@ -57,7 +57,7 @@ Borders into obstacle cells (and the map edge under ``"obstacle"``) are all
 A free cell is raster-unsafe (:attr:`RasterResult.cell_unsafe`) when a
 directed border leading out of it has a ``True`` bin, or when it touches an
 obstacle cell at an edge or a vertex (or the map edge under ``"obstacle"``),
-which MODEL.md makes unsafe whatever the raster says.
+which docs/model.md makes unsafe whatever the raster says.
 
 What it is not
 --------------

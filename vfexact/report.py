@@ -192,7 +192,7 @@ def _model_section(sc) -> str:
                "leaving the map ends the analysis and counts as safe")
     return f"""
 <h3 id="model">Model and assumptions</h3>
-<p>Every verdict is about the system of <code>shared/spec/MODEL.md</code>, with the decisions of
+<p>Every verdict is about the system of <code>docs/model.md</code>, with the decisions of
 <code>docs/model-decisions.md</code> where the model leaves room, and about no other system.</p>
 <ul class="tight">
 <li><b>World.</b> {sc.nx} × {sc.ny} square cells of side d = {_e(exact_text(sc.d))} m; cell (i, j) is the closed

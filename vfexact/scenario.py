@@ -2,8 +2,8 @@
 
 A scenario is the grid map, the navigational policy (one commanded heading
 per free cell), the cell size ``d``, the minimum turning radius ``r`` and the
-``tie`` and ``outside`` rules of the model (``shared/spec/MODEL.md``).  The
-file format is ``shared/spec/scenario.md``.
+``tie`` and ``outside`` rules of the model (``docs/model.md``).  The
+file format is described in ``README.md`` ("Scenario files").
 
 Numbers are kept exact: headings, ``d`` and ``r`` are :class:`fractions.Fraction`
 read from the file's decimal text, never via a binary float, so that exact
@@ -43,7 +43,7 @@ _REQUIRED = ("vfexact", "cell_size", "turn_radius", "rows")
 
 
 class CellKind(enum.Enum):
-    """What a grid cell is (MODEL.md, "World and grid")."""
+    """What a grid cell is (docs/model.md, "The world and the grid")."""
 
     FREE = "free"
     OBSTACLE = "#"
@@ -408,7 +408,7 @@ def loads_scenario(text: str, source: str = "<string>") -> Scenario:
 
 
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Read and validate a scenario file (``shared/spec/scenario.md``).
+    """Read and validate a scenario file (format: ``README.md``, "Scenario files").
 
     Returns a frozen :class:`Scenario`.  Any broken rule raises
     :class:`ScenarioError` with one message naming the file, the key or

@@ -2,7 +2,7 @@
 
 This is the independent reference that the rest of vfexact is checked
 against.  It follows one trajectory through the grid exactly as
-``shared/spec/MODEL.md`` describes:
+``docs/model.md`` describes:
 
 * In a free cell with command ``θc`` the heading error ``e = wrap(θc − θ)``
   in ``(−180°, 180°]`` selects the path: ``e = 0`` straight (S); ``e > 0``
@@ -33,7 +33,7 @@ coincidence (``docs/model-decisions.md``, item 11).  The simulator is a
 reference, not a certificate: it is not used to decide a verdict in the exact
 verifier.
 
-Measure-zero conventions of this simulator (MODEL.md, "Measure-zero cases"),
+Measure-zero conventions of this simulator (docs/model.md, "Measure-zero cases"),
 each recorded in :attr:`SimResult.events` when it happens:
 
 * a tangential touch (``graze``) of a border: the vehicle stays under its

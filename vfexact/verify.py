@@ -2,7 +2,7 @@
 
 What is computed
 ----------------
-For every directed border ``b`` into a free cell (MODEL.md, "Border
+For every directed border ``b`` into a free cell (docs/model.md, "Border
 coordinates") the set ``B_b`` of configurations ``(s, θ)`` whose continuation
 reaches the obstacle is enclosed by two certified sets of boxes
 (:class:`BorderTube`):
@@ -1304,7 +1304,7 @@ class _Follower:
         circle behind the centre, seen along ``v``): 0 at the point where the heading is ``v``, 180 at
         the opposite one.  So if, for every free cell ``Q`` whose closure meets ``C``,
         ``closure(Q)`` lies in the half-plane ``(p - c) . v_Q <= 0``, the vehicle on ``C`` keeps
-        turning the same way in the cell it moves into (MODEL.md: across a border, and through a
+        turning the same way in the cell it moves into (docs/model.md: across a border, and through a
         vertex, into the cell it moves into, here the cell that holds the arc ahead of it):
 
         * inside the half-plane it turns towards ``v_Q`` along ``C``;
@@ -1729,7 +1729,7 @@ class _Follower:
         at a heading on an axis, or a straight flight along an axis, leaves with the free coordinate
         of its completion point.  A turn whose centre lies exactly on the exit line (a rational equal
         to it) leaves it perpendicularly: when that is the cell's command the turn completes exactly
-        on the border (MODEL.md), and the candidate continues on the command's exact-heading line as
+        on the border (docs/model.md), and the candidate continues on the command's exact-heading line as
         the completed-turn candidate of the same state does.
 
         Two things follow that the enclosures alone cannot give.  A circle centred on a grid line
@@ -2571,6 +2571,7 @@ class VerifyResult:
             "statistics": {k: v for k, v in self.stats.items() if k not in ("seconds", "scenario_sha256")},
             "cells": cells,
             "borders": borders,
+            "model": "docs/model.md",
             "measure_zero_policy": "grazes, vertex passages and flight along grid lines that the enclosures cannot decide are "
                                    "counted as possibly unsafe in the outer sets and answered 'undecided' by classify",
         }

@@ -1,7 +1,7 @@
 """Border sets: exact unions of curve-bounded regions and exact-heading lines in ``(s, θ)``.
 
 A :class:`BorderSet` is a set of configurations on one directed border
-(MODEL.md, "Border coordinates").  It is stored as an exact, canonical,
+(docs/model.md, "Border coordinates").  It is stored as an exact, canonical,
 frozen Boolean formula over closed-form atoms -- piece domains and
 preimages under cell-map pieces (compositions with the closed-form exit
 maps), rational ``s``-ranges and heading ranges, sides of closed-form curves

@@ -26,7 +26,7 @@ class Border:
     """The geometry of a directed border: the side of the cell it leads into, and the cell size.
 
     Configurations are ``(s, θ)`` with ``s`` in ``[0, d]`` (metres) and ``θ`` in the
-    open heading range ``HEADING_RANGE_DEG[side]`` (MODEL.md, "Border coordinates").
+    open heading range ``HEADING_RANGE_DEG[side]`` (docs/model.md, "Border coordinates").
     """
 
     side: Side

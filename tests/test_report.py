@@ -20,6 +20,7 @@ from vfexact.verify import VerifySettings, verify
 ROOT = Path(__file__).resolve().parent.parent
 CORRIDOR = ROOT / "examples" / "corridor.json"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+DATE = "2026-01-02"
 FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=128, samples_per_cell=32)
 
 # unsafe, safe and undecided cells, an obstacle and a goal; the name needs escaping
@@ -103,7 +104,9 @@ def corridor(tmp_path_factory):
     mc = montecarlo(sc, samples_per_cell=50, seed=3)
     out = tmp_path_factory.mktemp("corridor")
     res.to_json(out / "report.json", scenario_path=CORRIDOR)
-    html = write_report(res, out, scenario_path=CORRIDOR, montecarlo=mc, json_path=out / "report.json")
+    html = write_report(res, out, scenario_path=CORRIDOR, montecarlo=mc, json_path=out / "report.json",
+                        command_line=["/some/where/bin/vfexact", "verify", "corridor.json", "--out", "my out"],
+                        date=DATE)
     return res, mc, out, html
 
 
@@ -118,17 +121,20 @@ def small(tmp_path_factory):
     runs = []
     for name in ("a", "b"):
         out = base / name
-        runs.append(write_report(res, out, scenario_path=path, montecarlo=mc))
+        runs.append(write_report(res, out, scenario_path=path, montecarlo=mc, date=DATE))
     return res, mc, path, runs
 
 
 def test_files_exist(corridor, small):
     for html in (corridor[3], small[3][0]):
         assert html.name == "report.html" and html.is_file()
-        for name, _ in FIGURE_FILES:
-            png = (html.parent / "figures" / name).read_bytes()
-            assert png.startswith(PNG_MAGIC), name
-            assert len(png) > 5000, name
+        for stem, _ in FIGURE_FILES:
+            png = (html.parent / "figures" / f"{stem}.png").read_bytes()
+            assert png.startswith(PNG_MAGIC), stem
+            assert len(png) > 5000, stem
+            svg = (html.parent / "figures" / f"{stem}.svg").read_bytes()
+            assert svg.lstrip().startswith(b"<?xml") and b"<svg" in svg[:2000], stem
+            assert len(svg) > 5000, stem
 
 
 def test_the_scenario_has_every_verdict(small):
@@ -153,12 +159,12 @@ def test_html_is_self_contained(corridor, small):
                     assert v.startswith("#"), v
         for a in imgs:
             src = a["src"]
-            assert src.startswith("data:image/png;base64,")
-            png = base64.b64decode(src.split(",", 1)[1], validate=True)
-            assert png.startswith(PNG_MAGIC)
+            assert src.startswith("data:image/svg+xml;base64,")
+            svg = base64.b64decode(src.split(",", 1)[1], validate=True)
+            assert b"<svg" in svg[:2000]
             # the embedded figure is the file written beside the page
-            files = [(html.parent / "figures" / n).read_bytes() for n, _ in FIGURE_FILES]
-            assert png in files
+            files = [(html.parent / "figures" / f"{n}.svg").read_bytes() for n, _ in FIGURE_FILES]
+            assert svg in files
         assert "@import" not in text and "url(" not in text
         # no absolute path of the machine it was made on
         assert str(html.parent) not in text and str(ROOT) not in text and os.getcwd() not in text
@@ -223,16 +229,20 @@ def test_text_is_escaped(small):
 def test_byte_identical_on_a_second_run(small):
     a, b = small[3]
     assert a.read_bytes() == b.read_bytes()
-    for name, _ in FIGURE_FILES:
-        assert (a.parent / "figures" / name).read_bytes() == (b.parent / "figures" / name).read_bytes(), name
+    for stem, _ in FIGURE_FILES:
+        for ext in ("svg", "png"):
+            name = f"{stem}.{ext}"
+            assert (a.parent / "figures" / name).read_bytes() == (b.parent / "figures" / name).read_bytes(), name
 
 
 def test_without_montecarlo_the_overlay_is_left_out(corridor, tmp_path):
     res, mc, _, _ = corridor
     write_report(res, tmp_path, scenario_path=CORRIDOR, montecarlo=mc)
     assert (tmp_path / "figures" / "montecarlo-overlay.png").exists()
+    assert (tmp_path / "figures" / "montecarlo-overlay.svg").exists()
     html = write_report(res, tmp_path, scenario_path=CORRIDOR)
     assert not (tmp_path / "figures" / "montecarlo-overlay.png").exists()
+    assert not (tmp_path / "figures" / "montecarlo-overlay.svg").exists()
     page = _parse(html)
     page.by_id("no-montecarlo")
     assert len([t for t, _ in page.tags if t == "img"]) == len(FIGURE_FILES) - 1
@@ -275,8 +285,9 @@ def test_cli_verify_writes_html_and_figures(tmp_path, capsys):
     assert f"html:      {out / 'report.html'}" in text
     assert "sampling:  Monte Carlo (20 per free cell, seed 4)" in text
     assert (out / "report.json").is_file() and (out / "report.html").is_file()
-    for name, _ in FIGURE_FILES:
-        assert (out / "figures" / name).is_file(), name
+    for stem, _ in FIGURE_FILES:
+        assert (out / "figures" / f"{stem}.svg").is_file(), stem
+        assert (out / "figures" / f"{stem}.png").is_file(), stem
     page = _parse(out / "report.html")
     assert "".join(page.text["report-json-sha256"]) == hashlib.sha256((out / "report.json").read_bytes()).hexdigest()
     json_with_html = (out / "report.json").read_bytes()
@@ -296,7 +307,9 @@ def test_cli_mc_samples_zero_skips_the_overlay(tmp_path, capsys):
     assert "html:" in text and "sampling:" not in text
     assert (out / "report.html").is_file()
     assert not (out / "figures" / "montecarlo-overlay.png").exists()
+    assert not (out / "figures" / "montecarlo-overlay.svg").exists()
     assert (out / "figures" / "safety-map.png").is_file()
+    assert (out / "figures" / "safety-map.svg").is_file()
 
 
 @pytest.mark.parametrize(

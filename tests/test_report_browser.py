@@ -1,4 +1,5 @@
-"""report.html opened from disk in headless Chromium: it renders, with the map and the table of unsafe cells.
+"""report.html opened from disk in headless Chromium: it renders, with the top-line verdict, the map, SVG
+figures whose verdict colours agree, the table of unsafe cells, and a PDF with pages.
 
 Chromium is found as ``/usr/bin/chromium`` or ``chromium`` / ``chromium-browser``
 on PATH (``.ci/run`` installs Debian's ``chromium``).  Without it the test is
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import base64
 import os
+import re
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -19,7 +21,9 @@ import pytest
 
 from vfexact import load_scenario
 from vfexact.figures import PALETTE
-from vfexact.report import write_report
+from vfexact.montecarlo import montecarlo
+from vfexact.palette import OKABE_ITO
+from vfexact.report import FIGURE_FILES, write_report
 from vfexact.verify import verify
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,11 +60,17 @@ class _Dom(HTMLParser):
         super().__init__(convert_charrefs=True)
         self.imgs: dict[str, dict] = {}
         self.tables: dict[str, int] = {}
+        self.text: dict[str, str] = {}
+        self._ids: list[str | None] = []
         self._table: list[str | None] = []
         self._tbody = False
 
+    _VOID = {"img", "meta", "br", "hr", "input", "link", "source", "wbr", "col", "area", "base", "embed"}
+
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
+        if tag not in self._VOID:
+            self._ids.append(a.get("id"))
         if tag == "img" and a.get("id"):
             self.imgs[a["id"]] = a
         elif tag == "table":
@@ -72,7 +82,14 @@ class _Dom(HTMLParser):
         elif tag == "tr" and self._tbody and self._table and self._table[-1]:
             self.tables[self._table[-1]] += 1
 
+    def handle_data(self, data):
+        for ident in self._ids:
+            if ident:
+                self.text[ident] = self.text.get(ident, "") + data
+
     def handle_endtag(self, tag):
+        if tag not in self._VOID and self._ids:
+            self._ids.pop()
         if tag == "table" and self._table:
             self._table.pop()
         elif tag == "tbody":
@@ -82,10 +99,22 @@ class _Dom(HTMLParser):
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     browser = _chromium()
-    res = verify(load_scenario(CORRIDOR))
+    sc = load_scenario(CORRIDOR)
+    res = verify(sc)
     out = tmp_path_factory.mktemp("report")
-    html = write_report(res, out, scenario_path=CORRIDOR)
+    html = write_report(res, out, scenario_path=CORRIDOR, montecarlo=montecarlo(sc, samples_per_cell=30, seed=2),
+                        command_line=["vfexact", "verify", "corridor.json", "--pdf"], pdf=True)
     return browser, res, html, tmp_path_factory.mktemp("browser")
+
+
+def _dom(report) -> _Dom:
+    browser, res, html, tmp = report
+    proc = _run(browser, tmp, "--dump-dom", html.resolve().as_uri())
+    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-2000:]
+    dom = _Dom()
+    dom.feed(proc.stdout.decode("utf-8"))
+    dom.close()
+    return dom
 
 
 def _read_png(path: Path) -> np.ndarray:
@@ -119,13 +148,69 @@ def test_screenshot_shows_a_rendered_page_with_the_map(report):
 
 def test_rendered_dom_has_the_map_and_the_unsafe_cell_table(report):
     browser, res, html, tmp = report
-    proc = _run(browser, tmp, "--dump-dom", html.resolve().as_uri())
-    assert proc.returncode == 0, proc.stderr.decode(errors="replace")[-2000:]
-    dom = _Dom()
-    dom.feed(proc.stdout.decode("utf-8"))
-    dom.close()
+    dom = _dom(report)
     assert "safety-map" in dom.imgs, sorted(dom.imgs)
     src = dom.imgs["safety-map"]["src"]
-    assert src.startswith("data:image/png;base64,")
-    assert base64.b64decode(src.split(",", 1)[1]).startswith(b"\x89PNG\r\n\x1a\n")
+    assert src.startswith("data:image/svg+xml;base64,")
+    assert b"<svg" in base64.b64decode(src.split(",", 1)[1])[:2000]
     assert dom.tables.get("unsafe-cells") == len(res.unsafe_cells()) > 0
+
+
+def test_top_line_states_the_verdict_and_the_counts(report):
+    browser, res, html, tmp = report
+    dom = _dom(report)
+    free = len(res.scenario.free_cells())
+    n_unsafe, n_safe, n_und = len(res.unsafe_cells()), len(res.safe_cells()), len(res.undecided_cells())
+    line = " ".join(dom.text["verdict"].split())
+    # the corridor has unsafe cells: the verdict is "not safe", with the count of unsafe cells out of the free ones
+    assert n_unsafe > 0
+    assert line.startswith("Not safe."), line
+    assert f"From {n_unsafe} of the {free} free cells" in line, line
+    assert f"{n_safe} " in line and f"{n_und} " in line, line
+    assert int(dom.text["count-unsafe"]) == n_unsafe
+    assert int(dom.text["count-safe"]) == n_safe
+    assert int(dom.text["count-undecided"]) == n_und
+    assert re.fullmatch(r"\d{4}-\d{2}-\d{2}", dom.text["report-date"].strip())
+    assert dom.text["command-line"].strip() == "vfexact verify corridor.json --pdf"
+    assert len(dom.text["scenario-sha256"].strip()) == 64
+
+
+_SHAPE = re.compile(r'<g id="(?:cell|box)-(unsafe|safe|undecided)-[^"]*">\s*<path [^>]*?style="fill: (#[0-9a-f]{6})')
+
+
+def test_every_figure_is_svg_and_uses_the_same_verdict_colours(report):
+    browser, res, html, tmp = report
+    dom = _dom(report)
+    stems = [stem for stem, _ in FIGURE_FILES]
+    assert sorted(dom.imgs) == sorted(stems)
+    seen: dict[str, dict[str, set[str]]] = {}
+    for stem in stems:
+        src = dom.imgs[stem]["src"]
+        assert src.startswith("data:image/svg+xml;base64,"), stem
+        svg = base64.b64decode(src.split(",", 1)[1]).decode("utf-8")
+        assert "<svg" in svg[:2000] and "<image" not in svg, stem  # vector, no embedded raster
+        colours: dict[str, set[str]] = {}
+        for status, fill in _SHAPE.findall(svg):
+            colours.setdefault(status, set()).add(fill)
+        assert colours, f"{stem}: no verdict-coloured shape found"
+        seen[stem] = colours
+    # one colour per verdict in every figure, the same in all of them, and the Okabe-Ito colour of the palette
+    expected = {"unsafe": OKABE_ITO["vermillion"], "safe": OKABE_ITO["bluish_green"], "undecided": OKABE_ITO["yellow"]}
+    assert {k: PALETTE[k] for k in expected} == expected
+    for stem, colours in seen.items():
+        for status, fills in colours.items():
+            assert fills == {expected[status]}, (stem, status, fills)
+    # the verdicts the corridor has are drawn in each map
+    statuses = {"unsafe"} | ({"safe"} if res.safe_cells() else set()) | ({"undecided"} if res.undecided_cells() else set())
+    for stem in ("safety-map", "witnesses", "montecarlo-overlay"):
+        assert set(seen[stem]) == statuses, (stem, set(seen[stem]))
+
+
+def test_pdf_exists_and_has_pages(report):
+    browser, res, html, tmp = report
+    pdf = html.parent / "report.pdf"
+    data = pdf.read_bytes()
+    assert data.startswith(b"%PDF-"), data[:20]
+    pages = len(re.findall(rb"/Type\s*/Page(?![a-zA-Z])", data))
+    assert pages >= 2, pages
+    assert b"/Count" in data

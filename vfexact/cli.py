@@ -200,6 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="Monte Carlo samples per free cell for the report's overlay figure (default 100; 0 skips it)")
     ver.add_argument("--mc-seed", type=_non_negative_int, default=0, metavar="S",
                      help="seed of the Monte Carlo samples (default 0)")
+    ver.add_argument("--pdf", action="store_true", help="also print report.html to report.pdf (needs Chromium)")
     ver.add_argument("--no-html", action="store_true",
                      help="write report.json only: no report.html, no figures, no Monte Carlo run")
     ver.add_argument("--workers", type=_positive_int, default=None, metavar="N",
@@ -485,7 +486,8 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                 mc = montecarlo(scenario, samples_per_cell=args.mc_samples, seed=args.mc_seed, progress=update)
         with progress_bar("report", enabled=not args.quiet, stream=err) as update:
             html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
-                                    progress=lambda stage, done, total: update(done, total)))
+                                    progress=lambda stage, done, total: update(done, total),
+                                    command_line=["vfexact", *args.argv], pdf=args.pdf))
     out.write(_verify_text(args.scenario, scenario, res, str(report), html, mc))
     if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
         return 1
@@ -512,6 +514,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_OK
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     out, err = sys.stdout, sys.stderr
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, for the report
     try:
         return args.run(args, out, err)
     except VfexactError as exc:

@@ -1,28 +1,37 @@
-"""PNG figures of the verification report (``vfexact.report``, ``docs/report.md``).
+"""Figures of the verification report (``vfexact.report``, ``docs/report.md``).
 
-Every function takes a :class:`~vfexact.verify.VerifyResult` and returns the
-PNG file as bytes together with a small dict describing what it shows (for
-the captions of ``report.html``):
+Every public function takes a :class:`~vfexact.verify.VerifyResult` and
+returns a :class:`Rendered`: the figure as SVG (vector, for the page and for
+print) and as PNG (for slides), and a small dict describing what it shows
+(for the captions of ``report.html``):
 
-* :func:`safety_map` — the verdict of every cell, obstacles, goals and the
-  commanded heading of every free cell as an arrow;
+* :func:`safety_map` — the verdict of every cell, obstacles, goals, the
+  commanded heading of every free cell as an arrow, and ``(i, j)`` labels;
 * :func:`border_sets` — outer and inner box sets and exact-heading line
   segments of a few directed borders in ``(s, θ)`` (the paper's Figs. 11–13
   and 16);
-* :func:`witness_map` — the witness trajectory of each unsafe cell on the map
-  (at most ``cap`` of them);
-* :func:`montecarlo_overlay` — Monte Carlo-unsafe cells against the verifier's
-  verdicts, the unsafe cells sampling missed outlined, with their witness
-  trajectories (the paper's Fig. 23);
-* :func:`tube_3d` — a 3-D view of one cell's backward reachable tube: a grid
-  of configurations ``(x, y, θ)`` of the cell classified by the verifier
-  (the paper's Figs. 5 and 14).
+* :func:`witness_map` — witness trajectories: those Monte Carlo missed first,
+  then witnesses spread over the map, each numbered and in the legend;
+* :func:`montecarlo_overlay` — the exact verdicts with the cells where a
+  Monte Carlo sample reached the obstacle marked, and the proved-unsafe cells
+  sampling missed framed, with their witnesses (the paper's Fig. 23);
+* :func:`heading_slices` — one cell's backward reachable tube as small
+  multiples: the cell at eight headings, each a grid of configurations
+  classified by the verifier (the paper's Figs. 5 and 14).
+
+Conventions shared by every figure: the colours and hatches of
+:mod:`vfexact.palette` (one meaning each); headings displayed in degrees in
+``[0°, 360°)``; maps labelled by cell index ``(i, j)`` (bottom and left axes,
+the tick at the middle of the cell) with metres on the top and right axes;
+no rotated tick labels.  Each verdict-coloured shape carries an SVG id
+``cell-STATUS-…`` or ``box-STATUS-…`` so that a reader of the SVG can check
+which colour means what.
 
 Determinism: the figures are drawn with matplotlib's object-oriented API on
 the Agg canvas (no pyplot, no global backend switch) under matplotlib's
-default style, whatever the user's ``matplotlibrc`` says, and written without
-the ``Software`` metadata entry, so the same result gives byte-identical PNG
-files with the same software versions.
+default style, whatever the user's ``matplotlibrc`` says, with a fixed SVG
+hash salt and without date or software metadata, so the same result gives
+byte-identical SVG and PNG files with the same software versions.
 """
 
 from __future__ import annotations
@@ -30,60 +39,67 @@ from __future__ import annotations
 import io
 import math
 from fractions import Fraction
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from .geometry import Side
+from .palette import HATCH, HATCH_INK, MARKERS, STATUS, WITNESS
 from .scenario import CellKind, Outside, exact_text
 
 __all__ = [
     "PALETTE",
     "WITNESS_CAP",
+    "CELL_LABEL_MAX",
+    "Rendered",
     "safety_map",
     "border_sets",
     "choose_borders",
+    "choose_witnesses",
     "witness_map",
     "montecarlo_overlay",
     "choose_tube_cell",
-    "tube_3d",
+    "heading_slices",
+    "slice_points",
+    "display_deg",
 ]
 
-#: Colours shared by every figure (and the legend of report.html).
-PALETTE = {
-    "unsafe": "#e15759",
-    "safe": "#a8d89a",
-    "undecided": "#f1ce63",
-    "obstacle": "#3b3b3b",
-    "goal": "#c5b3e6",
-    "band": "#f1ce63",
-    "inner": "#e15759",
-    "line_inner": "#8b0000",
-    "line_band": "#a66f00",
-    "line_safe": "#7a7a7a",
-    "mc_both": "#5b9bd5",
-    "mc_missed": "#cfe3f7",
-    "mc_only": "#f5e35b",
-    "contradiction": "#d0006f",
-    "none": "#ffffff",
-}
+#: The verdict and cell-kind colours (:data:`vfexact.palette.STATUS`), under the name the report uses.
+PALETTE = STATUS
 
 #: At most this many witness trajectories are drawn on one map.
-WITNESS_CAP = 40
+WITNESS_CAP = 12
+
+#: ``(i, j)`` is written in every cell of a map of at most this many columns and rows; larger maps are
+#: labelled by the cell indices on their axes only.
+CELL_LABEL_MAX = 12
+
+#: The headings of the slices of :func:`heading_slices`, in degrees.
+SLICE_HEADINGS = (0, 45, 90, 135, 180, 225, 270, 315)
 
 _SIDE_NAME = {Side.W: "west", Side.S: "south", Side.E: "east", Side.N: "north"}
 _SIDES = (Side.W, Side.S, Side.E, Side.N)
+_VERDICTS = ("unsafe", "safe", "undecided")
+_PNG_DPI = 150
+
+
+class Rendered(NamedTuple):
+    """One figure: SVG and PNG file contents and what it shows."""
+
+    svg: bytes
+    png: bytes
+    info: dict
+
+
+def display_deg(theta_deg: float) -> float:
+    """A heading in degrees as displayed everywhere: in ``[0, 360)``."""
+    v = float(theta_deg) % 360.0
+    return 0.0 if v >= 360.0 else v
 
 
 # ---------------------------------------------------------------------------
 # matplotlib plumbing
 # ---------------------------------------------------------------------------
-
-
-def _mpl():
-    import matplotlib
-
-    return matplotlib
 
 
 def _figure(w: float, h: float):
@@ -95,26 +111,36 @@ def _figure(w: float, h: float):
     return fig
 
 
-def _render(draw, *args, **kw) -> tuple[bytes, dict]:
-    """Run ``draw(*args, **kw) -> (fig, info)`` under matplotlib's defaults; return (PNG bytes, info)."""
-    mpl = _mpl()
+def _render(draw, *args, **kw) -> Rendered:
+    """Run ``draw(*args, **kw) -> (fig, info)`` under matplotlib's defaults; return SVG, PNG and info."""
+    import matplotlib as mpl
+
     defaults = {k: v for k, v in mpl.rcParamsDefault.items() if k not in ("backend", "backend_fallback", "interactive")}
     with mpl.rc_context():
         mpl.rcParams.update(defaults)
         mpl.rcParams.update({
             "font.family": "DejaVu Sans",
             "font.size": 9,
-            "axes.titlesize": 9,
+            "axes.titlesize": 9.5,
             "axes.labelsize": 9,
+            "xtick.labelsize": 8,
+            "ytick.labelsize": 8,
             "legend.fontsize": 8,
             "path.simplify": True,
+            "hatch.linewidth": 0.7,
+            "hatch.color": HATCH_INK,
             "svg.hashsalt": "vfexact",
+            "svg.fonttype": "path",
         })
         fig, info = draw(*args, **kw)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=100, bbox_inches="tight", pad_inches=0.15,
-                    metadata={"Software": None}, facecolor="white")
-    return buf.getvalue(), info
+        # the tight box once, for both files (each savefig with "tight" would draw the figure twice)
+        bbox = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.12)
+        out = []
+        for fmt, meta, dpi in (("svg", {"Date": None, "Creator": None}, 100), ("png", {"Software": None}, _PNG_DPI)):
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches=bbox, metadata=meta, facecolor="white")
+            out.append(buf.getvalue())
+    return Rendered(out[0], out[1], info)
 
 
 def png_size(png: bytes) -> tuple[int, int]:
@@ -125,62 +151,150 @@ def png_size(png: bytes) -> tuple[int, int]:
 
 
 # ---------------------------------------------------------------------------
-# shared pieces: the grid, the status colours, legends
+# shared pieces: the grid, the verdict colours, legends
 # ---------------------------------------------------------------------------
 
 
+def _index_step(n: int) -> int:
+    return 1 if n <= 25 else 5 if n <= 125 else 10 * math.ceil(n / 250)
+
+
 def _map_axes(fig, sc, rect=None):
+    """Axes of a map: cell indices at the middle of the cells (bottom, left), metres on top and right."""
     ax = fig.add_subplot(1, 1, 1) if rect is None else fig.add_axes(rect)
     d = float(sc.d)
     ax.set_xlim(0, sc.nx * d)
     ax.set_ylim(0, sc.ny * d)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m, east)")
-    ax.set_ylabel("y (m, north)")
-    if max(sc.nx, sc.ny) <= 16:
-        ax.set_xticks([i * d for i in range(sc.nx + 1)])
-        ax.set_yticks([j * d for j in range(sc.ny + 1)])
-        for lab in ax.get_xticklabels():
-            lab.set_rotation(90 if sc.nx > 8 else 0)
+    sx, sy = _index_step(sc.nx), _index_step(sc.ny)
+    ax.set_xticks([(i + 0.5) * d for i in range(0, sc.nx, sx)], [str(i) for i in range(0, sc.nx, sx)])
+    ax.set_yticks([(j + 0.5) * d for j in range(0, sc.ny, sy)], [str(j) for j in range(0, sc.ny, sy)])
+    ax.tick_params(length=0, pad=2)
+    ax.set_xlabel("i (column, west → east)")
+    ax.set_ylabel("j (row, south → north)")
+    top = ax.secondary_xaxis("top")
+    right = ax.secondary_yaxis("right")
+    top.set_xlabel("x (m)", labelpad=2)
+    right.set_ylabel("y (m)", labelpad=2)
+    for a in (top, right):
+        a.tick_params(labelsize=7, colors="#555555")
     return ax
 
 
-def _map_size(sc, extra_h: float = 1.6) -> tuple[float, float]:
-    cell = min(7.0 / sc.nx, 7.0 / sc.ny, 1.4)
-    return max(4.8, sc.nx * cell + 1.6), sc.ny * cell + extra_h
+def _map_size(sc, extra_w: float = 0.0, extra_h: float = 1.9) -> tuple[float, float]:
+    cell = min(6.4 / sc.nx, 6.4 / sc.ny, 1.2)
+    return max(5.2, sc.nx * cell + 1.8) + extra_w, sc.ny * cell + extra_h
 
 
-def _fill_cells(ax, sc, colour_of, hatch_of=None, edge="#ffffff", lw=0.6, alpha=1.0):
-    """One rectangle per cell: ``colour_of(i, j, kind)``; obstacles and goals in their colours."""
-    from matplotlib.collections import PatchCollection
+def _cell_rect(ax, sc, i, j, status, alpha=1.0, zorder=1):
     from matplotlib.patches import Rectangle
 
     d = float(sc.d)
-    rects, colours = [], []
-    hatched = []
+    r = Rectangle((i * d, j * d), d, d, facecolor=STATUS[status], edgecolor="#ffffff", linewidth=0.6,
+                  alpha=alpha, zorder=zorder)
+    r.set_gid(f"cell-{status}-{i}-{j}")
+    _add(ax, r)
+
+
+def _add(ax, patch):
+    """Add ``patch`` in data coordinates without growing the axes' limits (they are set explicitly; faster)."""
+    patch.set_transform(ax.transData)
+    patch.set_clip_path(ax.patch)
+    ax.add_artist(patch)
+
+
+def _hatch(ax, rects, status: str, xlim, ylim, alpha: float = 1.0, zorder: float = 2):
+    """The second cue of a verdict over the rectangles ``rects`` ``[(x, y, w, h), ...]`` (data coordinates).
+
+    Unsafe: diagonal lines; undecided: a lattice of dots; safe: nothing.
+    Drawn as one explicit path (not an SVG pattern), aligned over the whole
+    axes, about 0.07 inch apart, so that printers and PDF converters keep it
+    as a few vector strokes.
+    """
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MPath
+
+    kind = HATCH.get(status)
+    if not kind or not rects:
+        return
+    fig = ax.figure
+    wi, hi = fig.get_size_inches() * ax.get_position().size
+    (x0, x1), (y0, y1) = xlim, ylim
+    sx, sy = wi / (x1 - x0), hi / (y1 - y0)  # inches per data unit
+    verts, codes = [], []
+    step = 0.075
+    for (x, y, w, h) in rects:
+        a, b = (x - x0) * sx, (x + w - x0) * sx
+        e, f = (y - y0) * sy, (y + h - y0) * sy
+        if kind == "///":
+            for k in range(math.ceil((a - f) / step), math.floor((b - e) / step) + 1):
+                c = k * step
+                lo, hi_ = max(a, e + c), min(b, f + c)
+                if hi_ - lo <= 1e-9:
+                    continue
+                verts += [(x0 + lo / sx, y0 + (lo - c) / sy), (x0 + hi_ / sx, y0 + (hi_ - c) / sy)]
+                codes += [MPath.MOVETO, MPath.LINETO]
+        else:
+            r = 0.0075
+            before = len(verts)
+            for m in range(math.ceil(e / step - 0.5), math.floor(f / step - 0.5) + 1):
+                Y = (m + 0.5) * step
+                off = 0.5 * step * (m % 2)
+                for n in range(math.ceil((a - off) / step - 0.5), math.floor((b - off) / step - 0.5) + 1):
+                    X = (n + 0.5) * step + off
+                    if not (a + r <= X <= b - r and e + r <= Y <= f - r):
+                        continue
+                    verts += _dot(X, Y, r, x0, y0, sx, sy)
+                    codes += [MPath.MOVETO] + [MPath.LINETO] * 3 + [MPath.CLOSEPOLY]
+            if len(verts) == before and f - e > 2 * r:  # a sliver thinner than the lattice: one row of dots
+                Y = 0.5 * (e + f)
+                for n in range(math.ceil(a / step - 0.5), math.floor(b / step - 0.5) + 1):
+                    X = (n + 0.5) * step
+                    if a + r <= X <= b - r:
+                        verts += _dot(X, Y, r, x0, y0, sx, sy)
+                        codes += [MPath.MOVETO] + [MPath.LINETO] * 3 + [MPath.CLOSEPOLY]
+    if not verts:
+        return
+    patch = PathPatch(MPath(verts, codes), facecolor=HATCH_INK if kind != "///" else "none",
+                      edgecolor=HATCH_INK, linewidth=0.6 if kind == "///" else 0.0, alpha=alpha, zorder=zorder)
+    patch.set_gid(f"hatch-{status}")
+    _add(ax, patch)
+
+
+def _dot(X, Y, r, x0, y0, sx, sy):
+    """A small square dot at (X, Y) inches from the axes' corner, in data coordinates."""
+    sq = [(X - r, Y - r), (X + r, Y - r), (X + r, Y + r), (X - r, Y + r), (X - r, Y - r)]
+    return [(x0 + u / sx, y0 + v / sy) for u, v in sq]
+
+
+def _fill_cells(ax, sc, status_of, alpha=1.0, labels: bool | None = None):
+    """One rectangle per cell in its verdict's colour and hatch (``status_of(i, j)``); obstacles, goals."""
+    d = float(sc.d)
+    rects: dict[str, list] = {s: [] for s in _VERDICTS}
     for j in range(sc.ny):
         for i in range(sc.nx):
             kind = sc.kind(i, j)
-            if kind is CellKind.OBSTACLE:
-                c = PALETTE["obstacle"]
-            elif kind is CellKind.GOAL:
-                c = PALETTE["goal"]
-            else:
-                c = colour_of(i, j)
-            rects.append(Rectangle((i * d, j * d), d, d))
-            colours.append(c)
-            if hatch_of is not None and kind is CellKind.FREE:
-                h = hatch_of(i, j)
-                if h:
-                    hatched.append((i, j, h))
-    ax.add_collection(PatchCollection(rects, facecolors=colours, edgecolors=edge, linewidths=lw, alpha=alpha, zorder=1))
-    for i, j, h in hatched:
-        ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, hatch=h, edgecolor="#8a6d00", linewidth=0, zorder=2))
-    for j in range(sc.ny):
-        for i in range(sc.nx):
-            if sc.kind(i, j) is CellKind.GOAL:
-                ax.text((i + 0.5) * d, (j + 0.5) * d, "G", ha="center", va="center", fontsize=8,
-                        color="#3f2a73", fontweight="bold", zorder=5)
+            status = ("obstacle" if kind is CellKind.OBSTACLE else "goal" if kind is CellKind.GOAL
+                      else status_of(i, j))
+            _cell_rect(ax, sc, i, j, status, alpha=alpha if status in _VERDICTS else 1.0)
+            if status in rects:
+                rects[status].append((i * d, j * d, d, d))
+            if kind is CellKind.GOAL:
+                ax.text((i + 0.5) * d, (j + 0.5) * d, "G", ha="center", va="center", fontsize=9,
+                        color="#000000", fontweight="bold", zorder=5)
+    for status, rs in rects.items():
+        _hatch(ax, rs, status, (0, sc.nx * d), (0, sc.ny * d), alpha=min(1.0, 0.25 + alpha))
+    if labels is None:
+        labels = sc.nx <= CELL_LABEL_MAX and sc.ny <= CELL_LABEL_MAX
+    if labels:
+        size = 6.5 if max(sc.nx, sc.ny) <= 8 else 5.5
+        for j in range(sc.ny):
+            for i in range(sc.nx):
+                dark = sc.kind(i, j) is CellKind.OBSTACLE
+                ax.text((i + 0.04) * d, (j + 0.96) * d, f"{i},{j}", ha="left", va="top", fontsize=size,
+                        color="#ffffff" if dark else "#000000", zorder=5,
+                        bbox=None if dark else {"boxstyle": "square,pad=0.1", "fc": "#ffffff", "ec": "none",
+                                                "alpha": 0.8})
     _frame(ax, sc)
 
 
@@ -190,7 +304,7 @@ def _frame(ax, sc):
     d = float(sc.d)
     geofence = sc.outside is Outside.OBSTACLE
     ax.add_patch(Rectangle((0, 0), sc.nx * d, sc.ny * d, fill=False,
-                           edgecolor=PALETTE["obstacle"] if geofence else "#9a9a9a",
+                           edgecolor=STATUS["obstacle"] if geofence else "#777777",
                            linewidth=3.0 if geofence else 1.0, linestyle="-" if geofence else "--", zorder=6,
                            clip_on=False))
 
@@ -199,26 +313,23 @@ def _edge_legend(sc):
     from matplotlib.lines import Line2D
 
     if sc.outside is Outside.OBSTACLE:
-        return Line2D([], [], color=PALETTE["obstacle"], lw=3, label="map edge: geofence (unsafe)")
-    return Line2D([], [], color="#9a9a9a", lw=1, ls="--", label="map edge: exit (safe)")
+        return Line2D([], [], color=STATUS["obstacle"], lw=3, label="map edge: geofence (unsafe)")
+    return Line2D([], [], color="#777777", lw=1, ls="--", label="map edge: exit (safe)")
 
 
-def _patch(colour, label, hatch=None, edge="#777777", lw=0.6):
+def _patch(colour, label, hatch=None, edge="#555555", lw=0.6):
     from matplotlib.patches import Patch
 
-    return Patch(facecolor=colour, edgecolor=edge, hatch=hatch, linewidth=lw, label=label)
+    return Patch(facecolor=colour, edgecolor=edge, hatch=hatch or None, linewidth=lw, label=label)
+
+
+def _verdict_patch(status: str, label: str):
+    return _patch(STATUS[status], label, hatch=HATCH.get(status))
 
 
 def _legend_below(ax, handles, ncol=3):
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol, frameon=False,
-              handlelength=1.6, columnspacing=1.2)
-
-
-def _status_colour(result):
-    def colour(i, j):
-        return PALETTE[result.cell_status(i, j)]
-
-    return colour
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=ncol, frameon=False,
+              handlelength=2.0, handleheight=1.3, columnspacing=1.2)
 
 
 def _trajectory_xy(traj, n: int = 24) -> np.ndarray:
@@ -231,19 +342,43 @@ def _trajectory_xy(traj, n: int = 24) -> np.ndarray:
     return np.asarray(pts, dtype=float).reshape(-1, 2)
 
 
-def _spread(items: list, cap: int) -> list:
-    """At most ``cap`` of ``items``, evenly spaced over the list (all of them when there are few)."""
-    if len(items) <= cap:
-        return list(items)
-    idx = np.unique(np.round(np.linspace(0, len(items) - 1, cap)).astype(int))
-    return [items[k] for k in idx]
-
-
 def _heading_text(q) -> str:
     if q is None:
         return "-"
-    text = exact_text(Fraction(q))
-    return text if text is not None else f"{float(q):.6g}"
+    v = Fraction(q) % 360
+    text = exact_text(v)
+    return text if text is not None else f"{float(v):.6g}"
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal runs ``[a, b)`` of True in a 1-D boolean array."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
+    dm = np.diff(m.astype(np.int8))
+    return list(zip(np.nonzero(dm == 1)[0].tolist(), np.nonzero(dm == -1)[0].tolist()))
+
+
+def _code_boxes(ax, code: np.ndarray, xe: np.ndarray, ye: np.ndarray, gid: str):
+    """Draw a ``(len(xe)-1, len(ye)-1)`` array of verdict codes (0 safe, 1 undecided, 2 unsafe) as boxes.
+
+    Runs of equal code along x are merged into one rectangle per row, so the
+    SVG stays small; each carries the SVG id ``box-STATUS-gid-row-a``.  The
+    axes' limits are those of the edges.
+    """
+    from matplotlib.patches import Rectangle
+
+    names = {0: "safe", 1: "undecided", 2: "unsafe"}
+    rects: dict[str, list] = {s: [] for s in names.values()}
+    for q in range(code.shape[1]):
+        for c, status in names.items():
+            for a, b in _runs(code[:, q] == c):
+                box = (xe[a], ye[q], xe[b] - xe[a], ye[q + 1] - ye[q])
+                r = Rectangle(box[:2], box[2], box[3], facecolor=STATUS[status], edgecolor="none", linewidth=0,
+                              zorder=1)
+                r.set_gid(f"box-{status}-{gid}-{q}-{a}")
+                _add(ax, r)
+                rects[status].append(box)
+    for status, rs in rects.items():
+        _hatch(ax, rs, status, (float(xe[0]), float(xe[-1])), (float(ye[0]), float(ye[-1])))
 
 
 # ---------------------------------------------------------------------------
@@ -251,7 +386,14 @@ def _heading_text(q) -> str:
 # ---------------------------------------------------------------------------
 
 
-def safety_map(result) -> tuple[bytes, dict]:
+def _counts(result) -> dict[str, int]:
+    counts = {s: 0 for s in _VERDICTS}
+    for c in result.scenario.free_cells():
+        counts[result.cell_status(*c)] += 1
+    return counts
+
+
+def safety_map(result) -> Rendered:
     """The verdict of every free cell with its commanded heading as an arrow."""
     return _render(_draw_safety_map, result)
 
@@ -260,34 +402,32 @@ def _draw_safety_map(result):
     sc = result.scenario
     fig = _figure(*_map_size(sc))
     ax = _map_axes(fig, sc)
-    _fill_cells(ax, sc, _status_colour(result),
-                hatch_of=lambda i, j: "..." if result.cell_status(i, j) == "undecided" else None)
+    _fill_cells(ax, sc, result.cell_status)
     d = float(sc.d)
     free = sc.free_cells()
     if free:
         xs = np.array([(i + 0.5) * d for i, _ in free])
         ys = np.array([(j + 0.5) * d for _, j in free])
         th = np.array([math.radians(float(sc.heading(i, j))) for i, j in free])
-        length = 0.62 * d
+        length = 0.55 * d
         ax.quiver(xs, ys, length * np.cos(th), length * np.sin(th), angles="xy", scale_units="xy", scale=1,
-                  pivot="middle", color="#1a1a1a", width=min(0.02, 0.06 / max(sc.nx, sc.ny)),
-                  headwidth=4, headlength=4.5, headaxislength=4, zorder=4)
-    counts = {s: 0 for s in ("unsafe", "safe", "undecided")}
-    for c in free:
-        counts[result.cell_status(*c)] += 1
+                  pivot="middle", color="#000000", edgecolor="#ffffff", linewidth=0.4,
+                  width=min(0.02, 0.06 / max(sc.nx, sc.ny)), headwidth=4, headlength=4.5, headaxislength=4,
+                  zorder=4)
+    counts = _counts(result)
     name = f" {sc.name}:" if sc.name else ""
     ax.set_title(f"Safety map{name} {counts['unsafe']} unsafe, {counts['safe']} safe, "
-                 f"{counts['undecided']} undecided of {len(free)} free cells")
+                 f"{counts['undecided']} undecided of {len(free)} free cells", pad=22)
     handles = [
-        _patch(PALETTE["unsafe"], "unsafe (proved, witness)"),
-        _patch(PALETTE["safe"], "safe (proved)"),
-        _patch(PALETTE["undecided"], "undecided (not safe)", hatch="..."),
-        _patch(PALETTE["obstacle"], "obstacle"),
-        _patch(PALETTE["goal"], "goal (G)"),
+        _verdict_patch("unsafe", "unsafe (proved, witness)"),
+        _verdict_patch("safe", "safe (proved)"),
+        _verdict_patch("undecided", "undecided (not safe)"),
+        _patch(STATUS["obstacle"], "obstacle"),
+        _patch(STATUS["goal"], "goal (G)"),
         _edge_legend(sc),
     ]
     _legend_below(ax, handles)
-    return fig, {"counts": counts}
+    return fig, {"counts": counts, "labels": sc.nx <= CELL_LABEL_MAX and sc.ny <= CELL_LABEL_MAX}
 
 
 # ---------------------------------------------------------------------------
@@ -357,14 +497,30 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(dm == 1)[0].tolist(), np.nonzero(dm == -1)[0].tolist()))
 
 
-def border_sets(result, count: int = 4) -> tuple[bytes, dict]:
-    """Outer vs inner sets of :func:`choose_borders` in ``(s, θ)``: s in metres, θ in degrees."""
+def _heading_axis(ax, lo: float, hi: float, axis: str = "y"):
+    """Degrees on an axis running from ``lo`` to ``hi`` (possibly past 360), labelled in [0°, 360°)."""
+    ticks = np.arange(math.ceil(lo / 45 - 1e-9) * 45, hi + 1e-9, 45)
+    labels = [f"{display_deg(t):g}°" for t in ticks]
+    if axis == "y":
+        ax.set_ylim(lo, hi)
+        ax.set_yticks(ticks, labels)
+    else:
+        ax.set_xlim(lo, hi)
+        ax.set_xticks(ticks, labels)
+
+
+def border_sets(result, count: int = 4) -> Rendered:
+    """Outer vs inner sets of :func:`choose_borders` in ``(s, θ)``: s in metres, θ in degrees.
+
+    The heading axis of every panel shows the directed border's open half
+    circle of headings into the cell, increasing upwards, labelled in
+    ``[0°, 360°)``: across a west side it runs from 270° through 0° to 90°.
+    """
     return _render(_draw_border_sets, result, count)
 
 
 def _draw_border_sets(result, count):
     import matplotlib.patheffects as pe
-    from matplotlib.colors import ListedColormap
     from matplotlib.lines import Line2D
 
     sc = result.scenario
@@ -372,7 +528,7 @@ def _draw_border_sets(result, count):
     n = max(1, len(chosen))
     ncols = min(2, n)
     nrows = math.ceil(n / ncols)
-    fig = _figure(4.3 * ncols + 0.4, 3.3 * nrows + 0.9)
+    fig = _figure(4.4 * ncols + 0.4, 3.4 * nrows + 1.1)
     info = {"borders": []}
     if not chosen:
         ax = fig.add_subplot(1, 1, 1)
@@ -380,44 +536,48 @@ def _draw_border_sets(result, count):
         ax.text(0.5, 0.5, "Every outer set is empty:\nno configuration on any border reaches the obstacle (proved).",
                 ha="center", va="center", transform=ax.transAxes)
         return fig, info
-    cmap = ListedColormap([PALETTE["none"], PALETTE["band"], PALETTE["inner"]])
-    stroke = [pe.Stroke(linewidth=5.5, foreground="white"), pe.Normal()]
+    stroke = [pe.Stroke(linewidth=5.0, foreground="#000000"), pe.Normal()]
     for k, ((i, j), side, t) in enumerate(chosen):
         ax = fig.add_subplot(nrows, ncols, k + 1)
-        code = (t.outer2.astype(np.int8) + (t.inner2 & t.outer2).astype(np.int8)).T
+        code = (t.outer2.astype(np.int8) + (t.inner2 & t.outer2).astype(np.int8))
         he = np.degrees(t.heading_edges)
-        ax.pcolormesh(t.s_edges, he, code, cmap=cmap, vmin=-0.5, vmax=2.5, edgecolors="none", shading="flat")
+        shift = 360.0 if he[0] < -1e-9 else 0.0
+        he = he + shift
+        _code_boxes(ax, code, np.asarray(t.s_edges, dtype=float), he, f"{i}-{j}-{side.value}")
         lo, hi = float(np.round(he[0])), float(np.round(he[-1]))
         ax.set_xlim(t.s_edges[0], t.s_edges[-1])
-        ax.set_ylim(lo, hi)
-        ax.set_yticks(np.linspace(lo, hi, 5))
+        _heading_axis(ax, lo, hi)
         for h, (outer, inner) in t.lines.items():
-            y = float(h)
-            ax.plot([t.line_edges[0], t.line_edges[-1]], [y, y], color=PALETTE["line_safe"], lw=0.9, ls=":", zorder=3)
-            for mask, colour in ((outer & ~inner, PALETTE["line_band"]), (inner & outer, PALETTE["line_inner"])):
+            y = float(h) + shift
+            if y < lo - 1e-9:
+                y += 360.0
+            ax.plot([t.line_edges[0], t.line_edges[-1]], [y, y], color="#000000", lw=0.9, ls=":", zorder=3)
+            for mask, status in ((outer & ~inner, "undecided"), (inner & outer, "unsafe")):
                 for a, b in _runs(mask):
-                    ax.plot([t.line_edges[a], t.line_edges[b]], [y, y], color=colour, lw=3.0,
+                    ax.plot([t.line_edges[a], t.line_edges[b]], [y, y], color=STATUS[status], lw=3.0,
                             solid_capstyle="butt", path_effects=stroke, zorder=4)
         ai, ao = t.area()
         cmd = sc.heading(i, j)
-        ax.set_title(f"into cell ({i}, {j}) across its {_SIDE_NAME[side]} side (command {_heading_text(cmd)}°)\n"
+        ax.set_title(f"into cell ({i}, {j}) across its {_SIDE_NAME[side]} side, command {_heading_text(cmd)}°\n"
                      f"area: inner {ai:.4g}, outer {ao:.4g} m·rad")
-        ax.set_xlabel("s (m along the border)")
-        ax.set_ylabel("θ (degrees)")
+        ax.set_xlabel("s (m along the border, from its " + ("south" if side in (Side.W, Side.E) else "west")
+                      + " end)")
+        ax.set_ylabel("θ, heading into the cell")
         info["borders"].append({
             "cell": (i, j), "side": side.value, "area_inner": ai, "area_outer": ao,
             "lines": [_heading_text(h) for h in t.lines],
         })
     handles = [
-        _patch(PALETTE["inner"], "inner box (proved unsafe)"),
-        _patch(PALETTE["band"], "outer box not inner (undecided band)"),
-        _patch(PALETTE["none"], "no outer box (proved safe)"),
-        Line2D([], [], color=PALETTE["line_inner"], lw=3, label="exact-heading line: inner segment"),
-        Line2D([], [], color=PALETTE["line_band"], lw=3, label="exact-heading line: band segment"),
-        Line2D([], [], color=PALETTE["line_safe"], lw=0.9, ls=":", label="exact-heading line: safe"),
+        _verdict_patch("unsafe", "inner box: proved unsafe"),
+        _verdict_patch("undecided", "outer box, not inner: undecided band"),
+        _verdict_patch("safe", "no outer box: proved safe"),
+        Line2D([], [], color=STATUS["unsafe"], lw=3, path_effects=stroke, label="exact-heading line: unsafe"),
+        Line2D([], [], color=STATUS["undecided"], lw=3, path_effects=stroke, label="exact-heading line: band"),
+        Line2D([], [], color="#000000", lw=0.9, ls=":", label="exact-heading line: safe"),
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, -0.01))
-    fig.subplots_adjust(hspace=0.55, wspace=0.3, bottom=0.1 + 0.1 / nrows)
+    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, 0.0),
+               handlelength=2.0, handleheight=1.3)
+    fig.subplots_adjust(hspace=0.6, wspace=0.35, bottom=0.1 + 0.12 / nrows)
     return fig, info
 
 
@@ -426,53 +586,88 @@ def _draw_border_sets(result, count):
 # ---------------------------------------------------------------------------
 
 
-def _draw_trajectories(ax, result, cells, with_labels: bool):
-    from matplotlib import colormaps
+def choose_witnesses(result, cap: int = WITNESS_CAP, mc=None) -> list[tuple[tuple[int, int], bool]]:
+    """The witnesses a reviewer needs first: ``[((i, j), missed_by_montecarlo), ...]``, at most ``cap``.
 
-    cmap = colormaps["tab10"]
+    First the unsafe cells the Monte Carlo run ``mc`` missed (no sample
+    reached the obstacle), in row order; then, filling up to ``cap``, the
+    other unsafe cells spread over the map: each next one is the cell
+    farthest (in cell units) from those already chosen, ties by row order.
+    """
+    unsafe = result.unsafe_cells()
+    missed = [c for c in unsafe if mc is not None and not bool(mc.unsafe[c[1], c[0]])]
+    out = [(c, True) for c in sorted(missed, key=lambda c: (c[1], c[0]))[:cap]]
+    rest = sorted((c for c in unsafe if c not in set(missed)), key=lambda c: (c[1], c[0]))
+    chosen = [c for c, _ in out]
+    while rest and len(out) < cap:
+        if chosen:
+            best = max(rest, key=lambda c: (min(math.hypot(c[0] - a, c[1] - b) for a, b in chosen), -c[1], -c[0]))
+        else:
+            best = rest[0]
+        rest.remove(best)
+        chosen.append(best)
+        out.append((best, False))
+    return out
+
+
+def _draw_witnesses(ax, result, picks, legend_rows: list):
+    """Draw the numbered witnesses ``picks``; append (handle, label) rows for the legend."""
+    from matplotlib.lines import Line2D
+
     drawn = []
-    for n, (i, j) in enumerate(cells):
+    for n, ((i, j), missed) in enumerate(picks):
         w = result.witness(i, j)
         if w is None or w.trajectory is None:
             continue
+        colour = WITNESS["missed" if missed else "other"]
+        marker = MARKERS[n % len(MARKERS)]
+        ls = "-" if missed else (0, (4, 1.5))
         xy = _trajectory_xy(w.trajectory)
-        colour = cmap(n % 10)
         if len(xy):
-            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.1, alpha=0.9, zorder=7)
-            ax.plot(xy[-1, 0], xy[-1, 1], marker="x", color=colour, ms=6, mew=1.6, zorder=8)
-        ax.plot(w.x, w.y, marker="o", color=colour, ms=4.5, mec="black", mew=0.5, zorder=9)
-        if with_labels:
-            ax.annotate(f"({i},{j})", (w.x, w.y), xytext=(3, 3), textcoords="offset points", fontsize=7, zorder=9)
+            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.3, ls=ls, zorder=7)
+            ax.plot(xy[-1, 0], xy[-1, 1], marker="x", color="#000000", ms=6, mew=1.6, zorder=8)
+        ax.plot(w.x, w.y, marker=marker, color=colour, ms=6.5, mec="#000000", mew=0.7, ls="", zorder=9)
+        ax.annotate(str(n + 1), (w.x, w.y), xytext=(4, 4), textcoords="offset points", fontsize=7.5,
+                    fontweight="bold", color="#000000", zorder=10,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "#ffffff", "ec": colour, "lw": 0.8})
+        deg = display_deg(math.degrees(w.theta))
+        label = f"{n + 1}: cell ({i}, {j}), θ = {deg:.1f}°" + (" (Monte Carlo missed it)" if missed else "")
+        legend_rows.append((Line2D([], [], color=colour, ls=ls, lw=1.3, marker=marker, mec="#000000", mew=0.7),
+                            label))
         drawn.append((i, j))
     return drawn
 
 
-def witness_map(result, cap: int = WITNESS_CAP) -> tuple[bytes, dict]:
-    """The witness trajectory of each unsafe cell (at most ``cap``, evenly spread over the list)."""
-    return _render(_draw_witness_map, result, cap)
+def witness_map(result, cap: int = WITNESS_CAP, mc=None) -> Rendered:
+    """The witnesses of :func:`choose_witnesses` on the map, numbered, with a legend naming each."""
+    return _render(_draw_witness_map, result, cap, mc)
 
 
-def _draw_witness_map(result, cap):
+def _draw_witness_map(result, cap, mc):
     from matplotlib.lines import Line2D
 
     sc = result.scenario
-    fig = _figure(*_map_size(sc))
+    fig = _figure(*_map_size(sc, extra_h=1.9 + 0.17 * math.ceil((min(cap, len(result.unsafe_cells())) + 3) / 2)))
     ax = _map_axes(fig, sc)
-    _fill_cells(ax, sc, _status_colour(result), alpha=0.45)
+    _fill_cells(ax, sc, result.cell_status, alpha=0.3, labels=False)
     unsafe = result.unsafe_cells()
-    shown = _spread(unsafe, cap)
-    drawn = _draw_trajectories(ax, result, shown, with_labels=len(shown) <= 12)
-    capped = f", {len(drawn)} of them shown (cap {cap}, evenly spread)" if len(drawn) < len(unsafe) else ""
-    ax.set_title(f"Witness trajectories: {len(unsafe)} unsafe cells{capped}")
-    handles = [
-        Line2D([], [], marker="o", color="#555555", mec="black", mew=0.5, ls="", label="witness configuration"),
-        Line2D([], [], color="#555555", lw=1.1, label="trajectory (50-digit simulation)"),
-        Line2D([], [], marker="x", color="#555555", ls="", mew=1.6, label="reaches the obstacle"),
-        _patch(PALETTE["obstacle"], "obstacle"),
-        _edge_legend(sc),
+    picks = choose_witnesses(result, cap, mc)
+    rows: list = []
+    drawn = _draw_witnesses(ax, result, picks, rows)
+    n_missed = sum(1 for _, m in picks if m)
+    capped = f", {len(drawn)} shown" if len(drawn) < len(unsafe) else ""
+    ax.set_title(f"Witness trajectories: {len(unsafe)} unsafe cells{capped}", pad=22)
+    common = [
+        (Line2D([], [], marker="x", color="#000000", ls="", mew=1.6), "where it reaches the obstacle"),
+        (_patch(STATUS["obstacle"], ""), "obstacle"),
+        (_edge_legend(sc), _edge_legend(sc).get_label()),
     ]
-    _legend_below(ax, handles)
-    return fig, {"unsafe": len(unsafe), "shown": drawn, "cap": cap}
+    allrows = rows + common
+    ax.legend([h for h, _ in allrows], [lab for _, lab in allrows], loc="upper center", bbox_to_anchor=(0.5, -0.09),
+              ncol=2, frameon=False, handlelength=2.6, columnspacing=1.5,
+              title="witnesses: start marker and number, trajectory" if rows else None, title_fontsize=8)
+    return fig, {"unsafe": len(unsafe), "shown": drawn, "cap": cap, "missed_shown": n_missed,
+                 "with_montecarlo": mc is not None}
 
 
 # ---------------------------------------------------------------------------
@@ -492,50 +687,57 @@ def overlay_category(result, mc, i: int, j: int) -> str:
     return exact
 
 
-def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP) -> tuple[bytes, dict]:
-    """Fig. 23: cells with an unsafe Monte Carlo sample against the proved-unsafe cells."""
+def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP) -> Rendered:
+    """Fig. 23: the exact verdicts, the cells with an unsafe Monte Carlo sample marked, the missed ones framed."""
     return _render(_draw_overlay, result, mc, cap)
 
 
 def _draw_overlay(result, mc, cap):
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
     sc = result.scenario
-    colours = {
-        "both": PALETTE["mc_both"], "missed": PALETTE["mc_missed"], "mc_only": PALETTE["mc_only"],
-        "contradiction": PALETTE["contradiction"], "undecided": "#e6e6e6", "safe": PALETTE["none"],
-    }
-    cats = {c: overlay_category(result, mc, *c) for c in sc.free_cells()}
-    fig = _figure(*_map_size(sc))
-    ax = _map_axes(fig, sc)
-    _fill_cells(ax, sc, lambda i, j: colours[cats[(i, j)]], edge="#bbbbbb",
-                hatch_of=lambda i, j: "..." if cats[(i, j)] == "undecided" else None)
     d = float(sc.d)
+    cats = {c: overlay_category(result, mc, *c) for c in sc.free_cells()}
+    fig = _figure(*_map_size(sc, extra_h=2.3))
+    ax = _map_axes(fig, sc)
+    _fill_cells(ax, sc, result.cell_status, alpha=0.55, labels=False)
+    found = [c for c, k in cats.items() if k in ("both", "mc_only", "contradiction")]
+    if found:
+        ax.plot([(i + 0.5) * d for i, _ in found], [(j + 0.5) * d for _, j in found], ls="", marker="o",
+                ms=max(2.5, min(7.0, 90 / max(sc.nx, sc.ny))), color="#000000", mec="#ffffff", mew=0.5, zorder=6)
     missed = [c for c in result.unsafe_cells() if cats[c] == "missed"]
     for (i, j) in missed:
-        ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, edgecolor="#c00000", linewidth=2.0, zorder=6))
-    shown = _spread(missed, cap)
-    drawn = _draw_trajectories(ax, result, shown, with_labels=len(shown) <= 12)
-    n = {k: sum(1 for v in cats.values() if v == k) for k in colours}
-    capped = f" ({len(drawn)} trajectories shown, cap {cap})" if len(drawn) < len(missed) else ""
+        ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, edgecolor=WITNESS["missed"], linewidth=2.2, zorder=6))
+    bad = [c for c, k in cats.items() if k == "contradiction"]
+    for (i, j) in bad:
+        ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, edgecolor=WITNESS["accent"], linewidth=2.6,
+                               linestyle="--", zorder=6))
+    picks = [(c, True) for c in missed[:cap]]
+    drawn = _draw_witnesses(ax, result, picks, [])
+    n = {k: sum(1 for v in cats.values() if v == k) for k in ("both", "missed", "mc_only", "contradiction",
+                                                              "undecided", "safe")}
+    capped = f" ({len(drawn)} witnesses drawn, cap {cap})" if len(drawn) < len(missed) else ""
     ax.set_title(f"Monte Carlo ({mc.samples_per_cell} samples per cell, seed {mc.seed}) against the exact verdicts:\n"
-                 f"sampling missed {len(missed)} of {n['both'] + n['missed']} proved-unsafe cells{capped}")
+                 f"sampling missed {len(missed)} of {n['both'] + n['missed']} proved-unsafe cells{capped}", pad=22)
     handles = [
-        _patch(PALETTE["mc_both"], "unsafe: proved, and a sample found"),
-        _patch(PALETTE["mc_missed"], "unsafe: proved, missed by sampling", edge="#c00000", lw=2.0),
-        _patch(PALETTE["mc_only"], "sampled unsafe, exact undecided"),
-        _patch("#e6e6e6", "undecided, no unsafe sample", hatch="..."),
-        _patch(PALETTE["none"], "safe (proved), no unsafe sample"),
-        _patch(PALETTE["obstacle"], "obstacle"),
+        _verdict_patch("unsafe", "proved unsafe"),
+        _verdict_patch("safe", "proved safe"),
+        _verdict_patch("undecided", "undecided (not safe)"),
+        Line2D([], [], ls="", marker="o", color="#000000", mec="#ffffff", label="a sample reached the obstacle"),
+        _patch("none", "proved unsafe, missed by sampling", edge=WITNESS["missed"], lw=2.2),
+        Line2D([], [], color=WITNESS["missed"], lw=1.3, marker="o", mec="#000000",
+               label="its witness (numbered)"),
+        _patch(STATUS["obstacle"], "obstacle"),
     ]
     if n["contradiction"]:
-        handles.append(_patch(PALETTE["contradiction"], "sampled unsafe but proved safe (contradiction)"))
+        handles.append(_patch("none", "sampled unsafe but proved safe (contradiction)", edge=WITNESS["accent"], lw=2.6))
     _legend_below(ax, handles, ncol=2)
     return fig, {"counts": n, "missed": missed, "shown": drawn, "cap": cap}
 
 
 # ---------------------------------------------------------------------------
-# the 3-D tube of one cell
+# one cell's tube as heading slices
 # ---------------------------------------------------------------------------
 
 
@@ -552,135 +754,82 @@ def choose_tube_cell(result) -> tuple[int, int] | None:
     return free[0] if free else None
 
 
-def tube_points(result, cell: tuple[int, int], n: int = 12) -> tuple[np.ndarray, np.ndarray]:
-    """An ``n x n x 2n`` grid of configurations strictly inside ``cell`` (θ in (-π, π)) and their verdicts."""
+def slice_points(result, cell: tuple[int, int], n: int = 16,
+                 headings=SLICE_HEADINGS) -> tuple[np.ndarray, np.ndarray]:
+    """An ``n x n`` grid of positions strictly inside ``cell`` at each heading of ``headings`` (degrees).
+
+    Returns the points ``(x, y, θ radians)``, heading by heading, x fastest,
+    and their verdicts from :meth:`VerifyResult.classify`.
+    """
     sc = result.scenario
     i, j = cell
     d = float(sc.d)
     g = (np.arange(n) + 0.5) / n
-    th = -math.pi + (np.arange(2 * n) + 0.5) / (2 * n) * 2 * math.pi
-    X, Y, T = np.meshgrid((i + g) * d, (j + g) * d, th, indexing="ij")
-    pts = np.column_stack([X.ravel(), Y.ravel(), T.ravel()])
+    X, Y = np.meshgrid((i + g) * d, (j + g) * d, indexing="xy")
+    pts = np.concatenate([np.column_stack([X.ravel(), Y.ravel(), np.full(n * n, math.radians(h))])
+                          for h in headings])
     return pts, result.classify(pts)
 
 
-def tube_3d(result, cell: tuple[int, int] | None = None, n: int = 12) -> tuple[bytes, dict]:
-    """A 3-D view of ``cell``'s backward reachable tube (default :func:`choose_tube_cell`)."""
-    return _render(_draw_tube, result, cell, n)
+def heading_slices(result, cell: tuple[int, int] | None = None, n: int = 16) -> Rendered:
+    """``cell``'s backward reachable tube (default :func:`choose_tube_cell`) at eight headings."""
+    return _render(_draw_slices, result, cell, n)
 
 
-def _wrap_deg(rad: float) -> float:
-    return (math.degrees(rad) + 180.0) % 360.0 - 180.0
-
-
-def _first_piece_xyz(piece, n: int = 32) -> np.ndarray:
-    """The witness's passage through its own cell as (x, y, θ degrees): heading along the arc, then constant."""
-    pts = []
-    xy = piece.sample(n)
-    if piece.center is not None and piece.sigma != 0:
-        th0, turn = float(piece.start[2]), float(piece.turn)
-        for k in range(n + 1):
-            pts.append((xy[k][0], xy[k][1], _wrap_deg(th0 + piece.sigma * turn * k / n)))
-    else:
-        pts.append((xy[0][0], xy[0][1], _wrap_deg(float(piece.start[2]))))
-    pts.append((xy[-1][0], xy[-1][1], _wrap_deg(float(piece.end[2]))))
-    return np.asarray(pts, dtype=float)
-
-
-# light on the faces of a voxel by the direction it faces: (axis, +1/-1) -> brightness
-_SHADE = {(0, -1): 0.72, (0, 1): 0.84, (1, -1): 0.66, (1, 1): 0.9, (2, -1): 0.55, (2, 1): 1.0}
-
-
-def _voxel_faces(edges, layers):
-    """The exposed faces of boolean voxel grids as 3-D quads with shaded RGBA colours.
-
-    ``edges``: the three edge arrays; ``layers``: ``[(mask, colour, alpha), ...]``
-    (disjoint masks).  A face is exposed where the neighbouring voxel is in no
-    mask.  One collection of faces draws much faster than one per voxel.
-    """
-    from matplotlib.colors import to_rgb
-
-    filled = np.zeros(layers[0][0].shape, dtype=bool)
-    for mask, _, _ in layers:
-        filled |= mask
-    padded = np.pad(filled, 1)
-    quads, colours = [], []
-    for axis in range(3):
-        for sign in (-1, 1):
-            nb = np.roll(padded, -sign, axis=axis)[1:-1, 1:-1, 1:-1]
-            for mask, colour, alpha in layers:
-                idx = np.argwhere(mask & ~nb)
-                if not len(idx):
-                    continue
-                rgb = np.array(to_rgb(colour)) * _SHADE[(axis, sign)]
-                for v in idx:
-                    lo = [edges[a][v[a]] for a in range(3)]
-                    hi = [edges[a][v[a] + 1] for a in range(3)]
-                    fixed = hi[axis] if sign > 0 else lo[axis]
-                    u, w = [a for a in range(3) if a != axis]
-                    corners = []
-                    for cu, cw in ((lo[u], lo[w]), (hi[u], lo[w]), (hi[u], hi[w]), (lo[u], hi[w])):
-                        pnt = [0.0, 0.0, 0.0]
-                        pnt[axis], pnt[u], pnt[w] = fixed, cu, cw
-                        corners.append(tuple(pnt))
-                    quads.append(corners)
-                    colours.append((*rgb, alpha))
-    return quads, colours
-
-
-def _draw_tube(result, cell, n):
-    import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3-D projection)
+def _draw_slices(result, cell, n):
+    from matplotlib.lines import Line2D
 
     sc = result.scenario
     cell = cell if cell is not None else choose_tube_cell(result)
-    fig = _figure(7.0, 6.2)
-    ax = fig.add_subplot(1, 1, 1, projection="3d")
-    info: dict = {"cell": cell, "grid": (n, n, 2 * n)}
+    heads = SLICE_HEADINGS
+    fig = _figure(8.6, 5.3)
+    info: dict = {"cell": cell, "grid": (n, n), "headings": list(heads)}
     if cell is None:  # pragma: no cover - a scenario always has a free cell
         return fig, info
     i, j = cell
     d = float(sc.d)
-    pts, verdict = tube_points(result, cell, n)
-    unsafe = (verdict == "unsafe").reshape(n, n, 2 * n)
-    und = (verdict == "undecided").reshape(n, n, 2 * n)
-    info.update({"points": int(len(pts)), "unsafe": int(unsafe.sum()), "undecided": int(und.sum())})
-    # one voxel per grid configuration, drawn where the configuration is unsafe or undecided
-    edges = ((i + np.arange(n + 1) / n) * d, (j + np.arange(n + 1) / n) * d, np.linspace(-180.0, 180.0, 2 * n + 1))
-    faces, colours = _voxel_faces(edges, [(unsafe, PALETTE["unsafe"], 0.5), (und, PALETTE["undecided"], 0.8)])
-    if faces:
-        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-        ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors=(0.35, 0.1, 0.1, 0.18),
-                                             linewidths=0.2))
-    # the cell's square at the bottom and the top of the heading axis
-    sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], dtype=float)
-    for z in (-180.0, 180.0):
-        ax.plot((i + sq[:, 0]) * d, (j + sq[:, 1]) * d, [z] * 5, color="#555555", lw=0.8)
-    for cx, cy in sq[:4]:
-        ax.plot([(i + cx) * d] * 2, [(j + cy) * d] * 2, [-180, 180], color="#999999", lw=0.5)
+    pts, verdict = slice_points(result, cell, n, heads)
+    codes = np.select([verdict == "unsafe", verdict == "undecided"], [2, 1], 0).reshape(len(heads), n, n)
+    info.update({"points": int(len(pts)), "unsafe": int((codes == 2).sum()), "undecided": int((codes == 1).sum()),
+                 "per_heading": {h: int((codes[k] == 2).sum()) for k, h in enumerate(heads)}})
+    edges_x = (i + np.arange(n + 1) / n) * d
+    edges_y = (j + np.arange(n + 1) / n) * d
     w = result.witness(i, j)
-    if w is not None and w.trajectory is not None and w.trajectory.pieces:
-        xyz = _first_piece_xyz(w.trajectory.pieces[0])
-        breaks = np.nonzero(np.abs(np.diff(xyz[:, 2])) > 180)[0]
-        for part in np.split(xyz, breaks + 1):
-            ax.plot(part[:, 0], part[:, 1], part[:, 2], color="black", lw=1.4)
-        ax.scatter([w.x], [w.y], [_wrap_deg(w.theta)], marker="*", s=90, c="black", depthshade=False,
-                   label="witness and its path in the cell", zorder=10)
+    wdeg = display_deg(math.degrees(w.theta)) if w is not None else None
+    near = (min(range(len(heads)), key=lambda k: min(abs(wdeg - heads[k]), 360 - abs(wdeg - heads[k])))
+            if wdeg is not None else None)
+    axes = fig.subplots(2, 4, sharex=True, sharey=True)
+    for k, (ax, h) in enumerate(zip(axes.ravel(), heads)):
+        # codes[k] is indexed [y, x]; boxes want [x, y]
+        _code_boxes(ax, codes[k].T, edges_x, edges_y, f"slice{h}")
+        ax.set_xlim(i * d, (i + 1) * d)
+        ax.set_ylim(j * d, (j + 1) * d)
+        ax.set_aspect("equal")
+        ax.set_title(f"θ = {h}°: {int((codes[k] == 2).sum())}/{n * n} unsafe", fontsize=8.5)
+        ax.set_xticks([i * d, (i + 0.5) * d, (i + 1) * d], [f"{v:g}" for v in (i * d, (i + 0.5) * d, (i + 1) * d)])
+        ax.set_yticks([j * d, (j + 0.5) * d, (j + 1) * d], [f"{v:g}" for v in (j * d, (j + 0.5) * d, (j + 1) * d)])
+        # the heading as an arrow in the corner
+        cx, cy, L = (i + 0.86) * d, (j + 0.86) * d, 0.1 * d
+        ax.annotate("", xy=(cx + L * math.cos(math.radians(h)), cy + L * math.sin(math.radians(h))),
+                    xytext=(cx - L * math.cos(math.radians(h)), cy - L * math.sin(math.radians(h))),
+                    arrowprops={"arrowstyle": "-|>", "color": "#000000", "lw": 1.2}, zorder=6)
+        ax.tick_params(labelsize=7)
+        if k == near:
+            ax.plot([w.x], [w.y], marker="*", ms=11, color="#ffffff", mec="#000000", mew=1.0, ls="", zorder=7,
+                    clip_on=False)
+    for ax in axes[1]:
+        ax.set_xlabel("x (m)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("y (m)")
     cmd = sc.heading(i, j)
-    ax.set_xlim(i * d, (i + 1) * d)
-    ax.set_ylim(j * d, (j + 1) * d)
-    ax.set_zlim(-180, 180)
-    ax.set_zticks([-180, -90, 0, 90, 180])
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("θ (degrees)")
-    ax.view_init(elev=20, azim=-58)
-    ax.set_title(f"Backward reachable tube in cell ({i}, {j}), command {_heading_text(cmd)}°:\n"
-                 f"{info['unsafe']} of {info['points']} grid configurations unsafe, {info['undecided']} undecided")
-    handles = [_patch(PALETTE["unsafe"], "unsafe (proved)"), _patch(PALETTE["undecided"], "undecided")]
+    fig.suptitle(f"Backward reachable tube in cell ({i}, {j}), command {_heading_text(cmd)}°: the cell at eight "
+                 f"headings,\n{n} × {n} positions each, every one classified by the verifier", fontsize=9.5)
+    handles = [_verdict_patch("unsafe", "unsafe (proved)"), _verdict_patch("undecided", "undecided"),
+               _verdict_patch("safe", "safe (proved)")]
     if w is not None:
-        from matplotlib.lines import Line2D
-
-        handles.append(Line2D([], [], color="black", marker="*", ms=9, lw=1.4, label="witness and its path in the cell"))
-    ax.legend(handles=handles, loc="upper left", frameon=False)
+        handles.append(Line2D([], [], ls="", marker="*", ms=10, color="#ffffff", mec="#000000",
+                              label=f"the cell's witness (θ = {wdeg:.1f}°, in the nearest slice)"))
+    fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False, bbox_to_anchor=(0.5, 0.0),
+               handlelength=2.0, handleheight=1.3)
+    fig.subplots_adjust(bottom=0.17, top=0.86, hspace=0.35, wspace=0.12)
     return fig, info

@@ -90,4 +90,6 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1:]))
+    from vfexact.script_errors import run_main
+
+    raise SystemExit(run_main(lambda argv: main(sys.argv[1:] if argv is None else list(argv))))

@@ -262,4 +262,6 @@ def _plot(res, path: str) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from vfexact.script_errors import run_main
+
+    sys.exit(run_main(main))

@@ -43,11 +43,29 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("report", help="report.json written by vfexact verify")
     args = ap.parse_args(argv)
-    with open(args.report, encoding="utf-8") as f:
-        doc = json.load(f)
-    print("\n".join(witness_lines(doc)))
+    print("\n".join(witness_lines(read_report(args.report))))
     return 0
 
 
+def read_report(path: str) -> dict:
+    """The report at ``path``; an :class:`InputError` naming the file if it is not a ``vfexact verify`` report."""
+    from vfexact.errors import InputError
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            doc = json.load(f)
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a vfexact verify report (not UTF-8 text)") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not a vfexact verify report (not JSON: {exc.msg}, line {exc.lineno})") from None
+    if not isinstance(doc, dict) or doc.get("schema") != "vfexact.verify/1":
+        found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise InputError(f"{path}: not a vfexact verify report (schema {found!r}, expected 'vfexact.verify/1'; "
+                         "write one with: vfexact verify SCENARIO --out DIR)")
+    return doc
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    from vfexact.script_errors import run_main
+
+    sys.exit(run_main(main))

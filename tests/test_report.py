@@ -333,3 +333,91 @@ def test_cli_unusable_output_directory_exits_2(tmp_path, capsys):
     blocker.write_text("x")
     assert main(["verify", str(CORRIDOR), "--out", str(blocker / "sub"), "--quiet"]) == 2
     assert "cannot create the output directory" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------
+# the top of the page, the zero-fraction note, the PDF option
+# ---------------------------------------------------------------------------
+
+
+def test_top_line_has_the_verdict_counts_date_version_command_and_sha256(corridor):
+    from vfexact import __version__
+
+    res, _, _, html = corridor
+    page = _parse(html)
+    free = len(res.scenario.free_cells())
+    line = " ".join("".join(page.text["verdict"]).split())
+    assert line == (f"Not safe. From {len(res.unsafe_cells())} of the {free} free cells the aircraft can reach "
+                    f"restricted airspace (proved, each with a witness); {len(res.safe_cells())} "
+                    f"{'is' if len(res.safe_cells()) == 1 else 'are'} proved safe and {len(res.undecided_cells())} "
+                    f"{'is' if len(res.undecided_cells()) == 1 else 'are'} undecided.")
+    assert "".join(page.text["report-date"]).strip() == DATE
+    assert "".join(page.text["vfexact-version"]).strip() == __version__
+    # the program by its name only (no directory), arguments quoted for a shell
+    assert "".join(page.text["command-line"]).strip() == "vfexact verify corridor.json --out 'my out'"
+    text = html.read_text(encoding="utf-8")
+    top = text.split('<section id="figures">', 1)[0]
+    assert hashlib.sha256(CORRIDOR.read_bytes()).hexdigest() in top
+    assert res.scenario.name in top
+    assert "docs/model.md" in top
+
+
+def test_verdict_sentence_for_undecided_and_all_safe():
+    from vfexact.report import verdict_sentence
+
+    v = verdict_sentence({"unsafe": 0, "safe": 5, "undecided": 2, "free": 7})
+    assert v["head"] == "Not proved safe." and "2 of the 7 free cells are undecided" in v["text"]
+    v = verdict_sentence({"unsafe": 0, "safe": 7, "undecided": 0, "free": 7})
+    assert v["head"] == "Safe." and "All 7 free cells are proved safe" in v["text"]
+
+
+def test_command_text_and_report_date(monkeypatch):
+    import datetime
+
+    from vfexact.report import command_text, report_date
+
+    assert command_text(["/usr/local/bin/vfexact", "verify", "a b.json", "--out", "o"]) == \
+        "vfexact verify 'a b.json' --out o"
+    assert command_text(["/x/vfexact/__main__.py", "verify", "s.json"]) == "python -m vfexact verify s.json"
+    assert command_text(None) is None
+    assert report_date("2026-02-03") == "2026-02-03"
+    assert report_date(datetime.date(2025, 12, 31)) == "2025-12-31"
+    # 86400 * 365 seconds after the epoch is 1971-01-01 (1970 is not a leap year)
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", str(86400 * 365))
+    assert report_date() == "1971-01-01"
+    monkeypatch.delenv("SOURCE_DATE_EPOCH")
+    assert report_date() == datetime.datetime.now(datetime.timezone.utc).date().isoformat()
+    from vfexact import InputError
+
+    with pytest.raises(InputError):
+        report_date("yesterday")
+
+
+def test_proved_unsafe_cells_sampled_at_zero_have_a_note(corridor, small):
+    checked = 0
+    for res, html in ((corridor[0], corridor[3]), (small[0], small[3][0])):
+        text = html.read_text(encoding="utf-8")
+        zero = [c for c in res.unsafe_cells() if res.unsafe_fraction(*c)[0] == 0.0]
+        for (i, j) in res.unsafe_cells():
+            row = text.split(f'data-cell="{i},{j}"', 1)[1].split("</tr>", 1)[0]
+            assert ('href="#zero-fraction-note"' in row) == ((i, j) in zero), (i, j)
+        if zero:
+            note = text.split('id="zero-fraction-note"', 1)[1].split("</p>", 1)[0]
+            assert "still proved unsafe" in note
+            for c in zero:
+                assert f"({c[0]}, {c[1]})" in note
+            checked += 1
+        else:
+            assert 'id="zero-fraction-note"' not in text
+    assert checked, "no fixture has a proved-unsafe cell sampled at 0 %: the note is not exercised"
+
+
+def test_cli_pdf_without_chromium_exits_2_with_one_line(tmp_path, capsys, monkeypatch):
+    import vfexact.pdf
+
+    monkeypatch.setattr(vfexact.pdf, "CHROMIUM_CANDIDATES", (str(tmp_path / "no-chromium"),))
+    out = tmp_path / "out"
+    assert main(["verify", str(CORRIDOR), "--out", str(out), "--quiet", "--mc-samples", "0", "--pdf"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vfexact verify: error: a PDF needs headless Chromium"), err
+    assert (out / "report.json").is_file() and not (out / "report.html").exists()

@@ -90,6 +90,7 @@ from .cli import _tolerance, map_rows, run_verify
 from .errors import InputError, VfexactError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario, Tie, exact_text
+from .palette import HATCH_INK, OKABE_ITO, STATUS, WITNESS
 
 __all__ = [
     "SCHEMA",
@@ -794,8 +795,12 @@ def compare_raster(verify_result, raster_result, *, explain: bool = True) -> Ras
 # picture
 # ---------------------------------------------------------------------------
 
-#: colours of the bin categories in the picture, in the order of CATEGORIES
-_COLOURS = ("#ffffff", "#d62728", "#ff9f4a", "#7f7f7f", "#c5b0d5", "#1f77b4")
+#: colours and plain names of the bin categories in the picture, in the order of CATEGORIES (vfexact.palette:
+#: the verifier's verdict colours where raster and verifier agree, blue for missed like everywhere else)
+_COLOURS = (STATUS["safe"], WITNESS["missed"], STATUS["undecided"], STATUS["unsafe"], OKABE_ITO["reddish_purple"],
+            OKABE_ITO["orange"])
+_PLAIN = ("both safe", "missed: raster safe, proved unsafe", "possibly missed: raster safe, verifier undecided",
+          "both unsafe", "possibly spurious: raster unsafe, verifier undecided", "spurious: raster unsafe, proved safe")
 
 
 def plot_comparison(cmp: RasterComparison, path, border=None) -> None:
@@ -805,12 +810,19 @@ def plot_comparison(cmp: RasterComparison, path, border=None) -> None:
     ``spurious`` bins (right) over its four entry borders, on the map.
     Bottom, for ``border`` (default :meth:`RasterComparison.worst_border`):
     the raster's bins by category (left) and the verifier's outer and inner
-    sets with the missed bins outlined (right), in ``(s, θ)``.
+    sets with the missed bins outlined (right), in ``(s, θ)``, headings
+    labelled in [0°, 360°).  The colours are those of :mod:`vfexact.palette`;
+    the legends sit below the panels, outside the data.
     """
+    import matplotlib
+    import matplotlib.patheffects as pe
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import ListedColormap
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from .figures import heading_axis, runs, verdict_boxes, verdict_patch
 
     if not isinstance(cmp, RasterComparison):
         raise InputError(f"plot_comparison needs a RasterComparison, got {type(cmp).__name__}")
@@ -820,78 +832,114 @@ def plot_comparison(cmp: RasterComparison, path, border=None) -> None:
         key = next(iter(cmp.categories))
     if key not in cmp.categories:
         raise InputError(f"{key} is not a directed border into a free cell of the scenario")
-    fig = Figure(figsize=(12, 10), dpi=80)
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 2)
-    # -- maps
-    grid = {c.cell: c for c in cmp.cells}
-    for ax, what, cmap, title in ((axes[0, 0], "missed", "Reds", "missed bins per cell (raster 0, proved unsafe)"),
-                                  (axes[0, 1], "spurious", "Blues", "spurious bins per cell (raster 1, proved safe)")):
-        img = np.full((sc.ny, sc.nx), np.nan)
-        for (i, j), c in grid.items():
-            img[j, i] = c.bins[what]
-        vmax = max(1.0, float(np.nanmax(img)) if np.isfinite(img).any() else 1.0)
-        ax.imshow(img, origin="lower", cmap=cmap, vmin=0, vmax=vmax, extent=(0, sc.nx, 0, sc.ny))
-        for j in range(sc.ny):
-            for i in range(sc.nx):
-                kind = sc.kind(i, j)
-                if kind is CellKind.OBSTACLE:
-                    ax.add_patch(Rectangle((i, j), 1, 1, color="black"))
-                elif kind is CellKind.GOAL:
-                    ax.add_patch(Rectangle((i, j), 1, 1, color="#2ca02c"))
-                else:
-                    c = grid[(i, j)]
-                    n = c.bins[what]
-                    mark = {"missed": "M", "spurious": "S"}.get(c.category, "")
-                    if n or mark:
-                        txt = f"{n}" + (f"\n{mark}" if mark else "")
-                        ax.text(i + 0.5, j + 0.5, txt, ha="center", va="center", fontsize=7,
-                                color="white" if n > 0.6 * vmax else "black")
-        ax.add_patch(Rectangle((key[0], key[1]), 1, 1, fill=False, edgecolor="#ff00ff", linewidth=2))
-        ax.set_xlim(0, sc.nx)
-        ax.set_ylim(0, sc.ny)
-        ax.set_aspect("equal")
-        ax.set_title(title, fontsize=10)
-        ax.set_xlabel("i (cells, east)")
-        ax.set_ylabel("j (cells, north)")
-    # -- the border
-    a = SIDE_NAMES.index(key[2])
-    se, te = cmp.s_edges, cmp.theta_edges[a]
-    cat = cmp.categories[key]
-    ax = axes[1, 0]
-    ax.pcolormesh(se, te, cat.T, cmap=ListedColormap(_COLOURS), vmin=-0.5, vmax=len(CATEGORIES) - 0.5)
-    counts = cmp.border_counts(key)
-    ax.set_title(f"raster bins on border {key[0]},{key[1]},{key[2]}: "
-                 f"{counts['missed']} missed, {counts['spurious']} spurious", fontsize=10)
-    ax.legend(handles=[Patch(facecolor=col, edgecolor="black", label=f"{name} ({counts[name]})")
-                       for name, col in zip(CATEGORIES, _COLOURS)], loc="upper right", fontsize=7)
-    ax = axes[1, 1]
-    tube = cmp._tube(key)
-    if tube is not None:
-        ex = np.where(tube.inner2, 2, np.where(tube.outer2, 1, 0))
-        ax.pcolormesh(tube.s_edges, np.degrees(tube.heading_edges), ex.T,
-                      cmap=ListedColormap(["#ffffff", "#fdd49e", "#b30000"]), vmin=-0.5, vmax=2.5)
-        for h, (o, inn) in tube.lines.items():
-            hd = float(Fraction(h))
-            le = tube.line_edges
-            for seg, colour, width in ((o, "#fdae61", 4), (inn, "#67000d", 2)):
-                for n in np.nonzero(seg)[0]:
-                    ax.plot([le[n], le[n + 1]], [hd, hd], color=colour, linewidth=width, solid_capstyle="butt")
-    for p, q in zip(*np.nonzero(cat == MISSED)):
-        ax.add_patch(Rectangle((se[p], te[q]), se[p + 1] - se[p], te[q + 1] - te[q], fill=False,
-                               edgecolor="#00a0ff", linewidth=1.2))
-    ax.set_title("exact sets: outer (light), inner (dark); missed bins outlined", fontsize=10)
-    for ax in axes[1]:
-        ax.set_xlim(se[0], se[-1])
-        ax.set_ylim(te[0], te[-1])
-        ax.set_xlabel("s (m)")
-        ax.set_ylabel("heading θ (degrees)")
-    name = f" ({sc.name})" if sc.name else ""
-    fig.suptitle(f"raster ({cmp.raster_method}, {cmp.n_s} x {cmp.n_theta} bins) against the exact verifier{name}")
-    try:
-        fig.savefig(path, format="png", metadata={"Software": None})
-    except OSError as exc:
-        raise InputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    defaults = {k: v for k, v in matplotlib.rcParamsDefault.items()
+                if k not in ("backend", "backend_fallback", "interactive")}
+    with matplotlib.rc_context():
+        matplotlib.rcParams.update(defaults)
+        matplotlib.rcParams.update({"font.family": "DejaVu Sans", "font.size": 9, "axes.titlesize": 9.5,
+                                    "legend.fontsize": 8, "hatch.color": HATCH_INK})
+        fig = Figure(figsize=(12, 11.5), dpi=100)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(2, 2, gridspec_kw={"hspace": 0.55, "wspace": 0.28, "bottom": 0.16, "top": 0.92})
+        # -- maps
+        grid = {c.cell: c for c in cmp.cells}
+        for ax, what, cmap, title in ((axes[0, 0], "missed", "Blues", "missed bins per cell (raster 0, proved unsafe)"),
+                                      (axes[0, 1], "spurious", "Oranges",
+                                       "spurious bins per cell (raster 1, proved safe)")):
+            img = np.full((sc.ny, sc.nx), np.nan)
+            for (i, j), c in grid.items():
+                img[j, i] = c.bins[what]
+            vmax = max(1.0, float(np.nanmax(img)) if np.isfinite(img).any() else 1.0)
+            im = ax.imshow(img, origin="lower", cmap=cmap, vmin=0, vmax=vmax, extent=(0, sc.nx, 0, sc.ny))
+            fig.colorbar(im, ax=ax, shrink=0.8, label=f"{what} bins over the cell's entry borders")
+            for j in range(sc.ny):
+                for i in range(sc.nx):
+                    kind = sc.kind(i, j)
+                    if kind is CellKind.OBSTACLE:
+                        ax.add_patch(Rectangle((i, j), 1, 1, color=STATUS["obstacle"]))
+                    elif kind is CellKind.GOAL:
+                        ax.add_patch(Rectangle((i, j), 1, 1, color=STATUS["goal"]))
+                        ax.text(i + 0.5, j + 0.5, "G", ha="center", va="center", fontsize=8, fontweight="bold")
+                    elif sc.nx <= 25 and sc.ny <= 25:
+                        c = grid[(i, j)]
+                        n = c.bins[what]
+                        mark = {"missed": "M", "spurious": "S"}.get(c.category, "")
+                        if n or mark:
+                            txt = f"{n}" + (f"\n{mark}" if mark else "")
+                            ax.text(i + 0.5, j + 0.5, txt, ha="center", va="center", fontsize=7,
+                                    color="white" if n > 0.6 * vmax else "black")
+            ax.add_patch(Rectangle((key[0], key[1]), 1, 1, fill=False, edgecolor=OKABE_ITO["reddish_purple"],
+                                   linewidth=2.5))
+            ax.set_xlim(0, sc.nx)
+            ax.set_ylim(0, sc.ny)
+            ax.set_aspect("equal")
+            step = 1 if max(sc.nx, sc.ny) <= 25 else 5
+            ax.set_xticks([i + 0.5 for i in range(0, sc.nx, step)], [str(i) for i in range(0, sc.nx, step)])
+            ax.set_yticks([j + 0.5 for j in range(0, sc.ny, step)], [str(j) for j in range(0, sc.ny, step)])
+            ax.tick_params(length=0)
+            ax.set_title(title)
+            ax.set_xlabel("i (column, west → east)")
+            ax.set_ylabel("j (row, south → north)")
+        axes[0, 0].legend(handles=[Patch(facecolor=STATUS["obstacle"], label="obstacle"),
+                                   Patch(facecolor="none", edgecolor=OKABE_ITO["reddish_purple"], linewidth=2.5,
+                                         label=f"cell of the border below ({key[0]}, {key[1]}), {key[2]} side"),
+                                   Patch(facecolor="none", edgecolor="none", label="M / S: the cell itself is missed / "
+                                                                                    "spurious")],
+                          loc="upper center", bbox_to_anchor=(1.1, -0.1), ncol=3, frameon=False)
+        # -- the border
+        a = SIDE_NAMES.index(key[2])
+        se, te = cmp.s_edges, np.asarray(cmp.theta_edges[a], dtype=float)
+        shift = 360.0 if te[0] < -1e-9 else 0.0
+        te = te + shift
+        cat = cmp.categories[key]
+        ax = axes[1, 0]
+        ax.pcolormesh(se, te, cat.T, cmap=ListedColormap(_COLOURS), vmin=-0.5, vmax=len(CATEGORIES) - 0.5)
+        counts = cmp.border_counts(key)
+        side_name = {"W": "west", "S": "south", "E": "east", "N": "north"}[key[2]]
+        ax.set_title(f"raster bins into cell ({key[0]}, {key[1]}) across its {side_name} side:\n"
+                     f"{counts['missed']} missed, {counts['spurious']} spurious")
+        ax.legend(handles=[Patch(facecolor=col, edgecolor="#555555", label=f"{plain} ({counts[name]})")
+                           for name, plain, col in zip(CATEGORIES, _PLAIN, _COLOURS)],
+                  loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=1, frameon=False)
+        ax = axes[1, 1]
+        tube = cmp._tube(key)
+        stroke = [pe.Stroke(linewidth=4.5, foreground="#000000"), pe.Normal()]
+        if tube is not None:
+            ex = np.where(tube.inner2, 2, np.where(tube.outer2, 1, 0))
+            ax.set_xlim(se[0], se[-1])
+            ax.set_ylim(te[0], te[-1])
+            verdict_boxes(ax, ex, np.asarray(tube.s_edges, dtype=float),
+                          np.degrees(np.asarray(tube.heading_edges, dtype=float)) + shift, f"{key[0]}-{key[1]}-{key[2]}")
+            for h, (o, inn) in tube.lines.items():
+                hd = float(Fraction(h)) + shift
+                le = tube.line_edges
+                for seg, status in ((o & ~inn, "undecided"), (inn & o, "unsafe")):
+                    for s0, s1 in runs(seg):
+                        ax.plot([le[s0], le[s1]], [hd, hd], color=STATUS[status], linewidth=3,
+                                solid_capstyle="butt", path_effects=stroke, zorder=4)
+        for p, q in zip(*np.nonzero(cat == MISSED)):
+            ax.add_patch(Rectangle((se[p], te[q]), se[p + 1] - se[p], te[q + 1] - te[q], fill=False,
+                                   edgecolor=WITNESS["missed"], linewidth=1.6, zorder=5))
+        ax.set_title("the verifier's sets on the same border;\nthe raster's missed bins outlined")
+        ax.legend(handles=[verdict_patch("unsafe", "inner set: proved unsafe"),
+                           verdict_patch("undecided", "outer set, not inner: undecided"),
+                           verdict_patch("safe", "outside the outer set: proved safe"),
+                           Line2D([], [], color=STATUS["unsafe"], lw=3, path_effects=stroke,
+                                  label="exact-heading line (inner)"),
+                           Patch(facecolor="none", edgecolor=WITNESS["missed"], linewidth=1.6,
+                                 label="missed bin of the raster")],
+                  loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=1, frameon=False, handleheight=1.3)
+        for ax in axes[1]:
+            ax.set_xlim(se[0], se[-1])
+            heading_axis(ax, float(np.round(te[0])), float(np.round(te[-1])))
+            ax.set_xlabel("s (m along the border)")
+            ax.set_ylabel("θ, heading into the cell")
+        name = f" ({sc.name})" if sc.name else ""
+        fig.suptitle(f"raster ({cmp.raster_method}, {cmp.n_s} x {cmp.n_theta} bins) against the exact verifier{name}")
+        try:
+            fig.savefig(path, format="png", metadata={"Software": None}, facecolor="white")
+        except OSError as exc:
+            raise InputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
 
 
 # ---------------------------------------------------------------------------

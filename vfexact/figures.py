@@ -7,17 +7,15 @@ print) and as PNG (for slides), and a small dict describing what it shows
 
 * :func:`safety_map` — the verdict of every cell, obstacles, goals, the
   commanded heading of every free cell as an arrow, and ``(i, j)`` labels;
-* :func:`border_sets` — outer and inner box sets and exact-heading line
-  segments of a few directed borders in ``(s, θ)`` (the paper's Figs. 11–13
-  and 16);
 * :func:`witness_map` — witness trajectories: those Monte Carlo missed first,
   then witnesses spread over the map, each numbered and in the legend;
 * :func:`montecarlo_overlay` — the exact verdicts with the cells where a
   Monte Carlo sample reached the obstacle marked, and the proved-unsafe cells
   sampling missed framed, with their witnesses (the paper's Fig. 23);
-* :func:`heading_slices` — one cell's backward reachable tube as small
-  multiples: the cell at eight headings, each a grid of configurations
-  classified by the verifier (the paper's Figs. 5 and 14).
+
+The figures of one border or one cell (border sets, heading slices) are in
+:mod:`vfexact.figures_cell`, drawn with the pieces this module makes public
+(:func:`render`, :func:`verdict_boxes`, :func:`verdict_patch`, ...).
 
 Conventions shared by every figure: the colours and hatches of
 :mod:`vfexact.palette` (one meaning each); headings displayed in degrees in
@@ -39,7 +37,7 @@ from __future__ import annotations
 import io
 import math
 from fractions import Fraction
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -53,14 +51,22 @@ __all__ = [
     "CELL_LABEL_MAX",
     "Rendered",
     "safety_map",
-    "border_sets",
-    "choose_borders",
     "choose_witnesses",
     "witness_map",
     "montecarlo_overlay",
-    "choose_tube_cell",
-    "heading_slices",
-    "slice_points",
+    "map_axes",
+    "draw_verdicts",
+    "draw_sampled",
+    "sampled_legend",
+    "verdict_boxes",
+    "render",
+    "new_figure",
+    "verdict_patch",
+    "heading_text",
+    "heading_axis",
+    "runs",
+    "SIDE_NAME",
+    "SIDES",
     "display_deg",
 ]
 
@@ -74,11 +80,8 @@ WITNESS_CAP = 12
 #: labelled by the cell indices on their axes only.
 CELL_LABEL_MAX = 12
 
-#: The headings of the slices of :func:`heading_slices`, in degrees.
-SLICE_HEADINGS = (0, 45, 90, 135, 180, 225, 270, 315)
-
-_SIDE_NAME = {Side.W: "west", Side.S: "south", Side.E: "east", Side.N: "north"}
-_SIDES = (Side.W, Side.S, Side.E, Side.N)
+SIDE_NAME = {Side.W: "west", Side.S: "south", Side.E: "east", Side.N: "north"}
+SIDES = (Side.W, Side.S, Side.E, Side.N)
 _VERDICTS = ("unsafe", "safe", "undecided")
 _PNG_DPI = 150
 
@@ -102,7 +105,7 @@ def display_deg(theta_deg: float) -> float:
 # ---------------------------------------------------------------------------
 
 
-def _figure(w: float, h: float):
+def new_figure(w: float, h: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -111,7 +114,7 @@ def _figure(w: float, h: float):
     return fig
 
 
-def _render(draw, *args, **kw) -> Rendered:
+def render(draw, *args, **kw) -> Rendered:
     """Run ``draw(*args, **kw) -> (fig, info)`` under matplotlib's defaults; return SVG, PNG and info."""
     import matplotlib as mpl
 
@@ -160,8 +163,13 @@ def _index_step(n: int) -> int:
 
 
 def _map_axes(fig, sc, rect=None):
-    """Axes of a map: cell indices at the middle of the cells (bottom, left), metres on top and right."""
-    ax = fig.add_subplot(1, 1, 1) if rect is None else fig.add_axes(rect)
+    """New axes of a map (:func:`map_axes`)."""
+    return map_axes(fig.add_subplot(1, 1, 1) if rect is None else fig.add_axes(rect), sc)
+
+
+def map_axes(ax, sc):
+    """Set ``ax`` up as a map of ``sc``: cell indices at the middle of the cells (bottom, left), metres on top
+    and right, equal aspect; returns ``ax``."""
     d = float(sc.d)
     ax.set_xlim(0, sc.nx * d)
     ax.set_ylim(0, sc.ny * d)
@@ -323,7 +331,7 @@ def _patch(colour, label, hatch=None, edge="#555555", lw=0.6):
     return Patch(facecolor=colour, edgecolor=edge, hatch=hatch or None, linewidth=lw, label=label)
 
 
-def _verdict_patch(status: str, label: str):
+def verdict_patch(status: str, label: str):
     return _patch(STATUS[status], label, hatch=HATCH.get(status))
 
 
@@ -342,7 +350,7 @@ def _trajectory_xy(traj, n: int = 24) -> np.ndarray:
     return np.asarray(pts, dtype=float).reshape(-1, 2)
 
 
-def _heading_text(q) -> str:
+def heading_text(q) -> str:
     if q is None:
         return "-"
     v = Fraction(q) % 360
@@ -350,14 +358,26 @@ def _heading_text(q) -> str:
     return text if text is not None else f"{float(v):.6g}"
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Maximal runs ``[a, b)`` of True in a 1-D boolean array."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
     dm = np.diff(m.astype(np.int8))
     return list(zip(np.nonzero(dm == 1)[0].tolist(), np.nonzero(dm == -1)[0].tolist()))
 
 
-def _code_boxes(ax, code: np.ndarray, xe: np.ndarray, ye: np.ndarray, gid: str):
+def heading_axis(ax, lo: float, hi: float, axis: str = "y"):
+    """Degrees on an axis running from ``lo`` to ``hi`` (possibly past 360), labelled in [0°, 360°)."""
+    ticks = np.arange(math.ceil(lo / 45 - 1e-9) * 45, hi + 1e-9, 45)
+    labels = [f"{display_deg(t):g}°" for t in ticks]
+    if axis == "y":
+        ax.set_ylim(lo, hi)
+        ax.set_yticks(ticks, labels)
+    else:
+        ax.set_xlim(lo, hi)
+        ax.set_xticks(ticks, labels)
+
+
+def verdict_boxes(ax, code: np.ndarray, xe: np.ndarray, ye: np.ndarray, gid: str):
     """Draw a ``(len(xe)-1, len(ye)-1)`` array of verdict codes (0 safe, 1 undecided, 2 unsafe) as boxes.
 
     Runs of equal code along x are merged into one rectangle per row, so the
@@ -370,7 +390,7 @@ def _code_boxes(ax, code: np.ndarray, xe: np.ndarray, ye: np.ndarray, gid: str):
     rects: dict[str, list] = {s: [] for s in names.values()}
     for q in range(code.shape[1]):
         for c, status in names.items():
-            for a, b in _runs(code[:, q] == c):
+            for a, b in runs(code[:, q] == c):
                 box = (xe[a], ye[q], xe[b] - xe[a], ye[q + 1] - ye[q])
                 r = Rectangle(box[:2], box[2], box[3], facecolor=STATUS[status], edgecolor="none", linewidth=0,
                               zorder=1)
@@ -395,12 +415,12 @@ def _counts(result) -> dict[str, int]:
 
 def safety_map(result) -> Rendered:
     """The verdict of every free cell with its commanded heading as an arrow."""
-    return _render(_draw_safety_map, result)
+    return render(_draw_safety_map, result)
 
 
 def _draw_safety_map(result):
     sc = result.scenario
-    fig = _figure(*_map_size(sc))
+    fig = new_figure(*_map_size(sc))
     ax = _map_axes(fig, sc)
     _fill_cells(ax, sc, result.cell_status)
     d = float(sc.d)
@@ -419,166 +439,15 @@ def _draw_safety_map(result):
     ax.set_title(f"Safety map{name} {counts['unsafe']} unsafe, {counts['safe']} safe, "
                  f"{counts['undecided']} undecided of {len(free)} free cells", pad=22)
     handles = [
-        _verdict_patch("unsafe", "unsafe (proved, witness)"),
-        _verdict_patch("safe", "safe (proved)"),
-        _verdict_patch("undecided", "undecided (not safe)"),
+        verdict_patch("unsafe", "unsafe (proved, witness)"),
+        verdict_patch("safe", "safe (proved)"),
+        verdict_patch("undecided", "undecided (not safe)"),
         _patch(STATUS["obstacle"], "obstacle"),
         _patch(STATUS["goal"], "goal (G)"),
         _edge_legend(sc),
     ]
     _legend_below(ax, handles)
     return fig, {"counts": counts, "labels": sc.nx <= CELL_LABEL_MAX and sc.ny <= CELL_LABEL_MAX}
-
-
-# ---------------------------------------------------------------------------
-# border sets in (s, θ)
-# ---------------------------------------------------------------------------
-
-
-def _obstacle_distance(sc) -> dict[tuple[int, int], int]:
-    """Chebyshev distance (in cells) from every free cell to the nearest obstacle cell (or the geofence)."""
-    bad = [(i, j) for (i, j) in sc.cells() if sc.kind(i, j) is CellKind.OBSTACLE]
-    out = {}
-    for (i, j) in sc.free_cells():
-        best = min((max(abs(i - a), abs(j - b)) for a, b in bad), default=10**9)
-        if sc.outside is Outside.OBSTACLE:
-            best = min(best, i + 1, sc.nx - i, j + 1, sc.ny - j)
-        out[(i, j)] = best
-    return out
-
-
-def choose_borders(result, count: int = 4) -> list[tuple[tuple[int, int], Side, Any]]:
-    """Representative directed borders with a non-empty outer set, at most one per cell.
-
-    The first half (rounded up) are those with the largest outer sets near
-    obstacles: cells within two cells of an obstacle (or the geofence) first,
-    borders whose outer set is a proper part of the border before full ones,
-    then by outer area and outer line segments, largest first.  The rest are
-    the borders whose outer set covers closest to half of the border (where
-    the shape of the set shows most), near obstacles first.  Ties go by cell
-    (row order) and side.  Returns ``[((i, j), side, BorderTube), ...]``.
-    """
-    sc = result.scenario
-    dist = _obstacle_distance(sc)
-    tubes = []
-    for (i, j) in sc.free_cells():
-        for a, side in enumerate(_SIDES):
-            t = result.border_set(i, j, side)
-            if not t.is_empty():
-                tubes.append(((i, j), a, side, t))
-    total = float(sc.d) * math.pi
-
-    def largest(entry):
-        (i, j), a, _, t = entry
-        full = bool(t.outer2.all()) and all(bool(o.all()) for o, _ in t.lines.values())
-        seg = sum(int(o.sum()) for o, _ in t.lines.values())
-        return (dist[(i, j)] > 2, full, -t.area()[1], -seg, j, i, a)
-
-    def halfway(entry):
-        (i, j), a, _, t = entry
-        return (dist[(i, j)] > 2, round(abs(t.area()[1] / total - 0.5), 9), j, i, a)
-
-    out, cells = [], set()
-    for key, quota in ((largest, (count + 1) // 2), (halfway, count)):
-        for cell, _, side, t in sorted(tubes, key=key):
-            if len(out) >= quota:
-                break
-            if cell in cells:
-                continue
-            cells.add(cell)
-            out.append((cell, side, t))
-    return out
-
-
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Maximal runs ``[a, b)`` of True in a 1-D boolean array."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    dm = np.diff(m.astype(np.int8))
-    return list(zip(np.nonzero(dm == 1)[0].tolist(), np.nonzero(dm == -1)[0].tolist()))
-
-
-def _heading_axis(ax, lo: float, hi: float, axis: str = "y"):
-    """Degrees on an axis running from ``lo`` to ``hi`` (possibly past 360), labelled in [0°, 360°)."""
-    ticks = np.arange(math.ceil(lo / 45 - 1e-9) * 45, hi + 1e-9, 45)
-    labels = [f"{display_deg(t):g}°" for t in ticks]
-    if axis == "y":
-        ax.set_ylim(lo, hi)
-        ax.set_yticks(ticks, labels)
-    else:
-        ax.set_xlim(lo, hi)
-        ax.set_xticks(ticks, labels)
-
-
-def border_sets(result, count: int = 4) -> Rendered:
-    """Outer vs inner sets of :func:`choose_borders` in ``(s, θ)``: s in metres, θ in degrees.
-
-    The heading axis of every panel shows the directed border's open half
-    circle of headings into the cell, increasing upwards, labelled in
-    ``[0°, 360°)``: across a west side it runs from 270° through 0° to 90°.
-    """
-    return _render(_draw_border_sets, result, count)
-
-
-def _draw_border_sets(result, count):
-    import matplotlib.patheffects as pe
-    from matplotlib.lines import Line2D
-
-    sc = result.scenario
-    chosen = choose_borders(result, count)
-    n = max(1, len(chosen))
-    ncols = min(2, n)
-    nrows = math.ceil(n / ncols)
-    fig = _figure(4.4 * ncols + 0.4, 3.4 * nrows + 1.1)
-    info = {"borders": []}
-    if not chosen:
-        ax = fig.add_subplot(1, 1, 1)
-        ax.axis("off")
-        ax.text(0.5, 0.5, "Every outer set is empty:\nno configuration on any border reaches the obstacle (proved).",
-                ha="center", va="center", transform=ax.transAxes)
-        return fig, info
-    stroke = [pe.Stroke(linewidth=5.0, foreground="#000000"), pe.Normal()]
-    for k, ((i, j), side, t) in enumerate(chosen):
-        ax = fig.add_subplot(nrows, ncols, k + 1)
-        code = (t.outer2.astype(np.int8) + (t.inner2 & t.outer2).astype(np.int8))
-        he = np.degrees(t.heading_edges)
-        shift = 360.0 if he[0] < -1e-9 else 0.0
-        he = he + shift
-        _code_boxes(ax, code, np.asarray(t.s_edges, dtype=float), he, f"{i}-{j}-{side.value}")
-        lo, hi = float(np.round(he[0])), float(np.round(he[-1]))
-        ax.set_xlim(t.s_edges[0], t.s_edges[-1])
-        _heading_axis(ax, lo, hi)
-        for h, (outer, inner) in t.lines.items():
-            y = float(h) + shift
-            if y < lo - 1e-9:
-                y += 360.0
-            ax.plot([t.line_edges[0], t.line_edges[-1]], [y, y], color="#000000", lw=0.9, ls=":", zorder=3)
-            for mask, status in ((outer & ~inner, "undecided"), (inner & outer, "unsafe")):
-                for a, b in _runs(mask):
-                    ax.plot([t.line_edges[a], t.line_edges[b]], [y, y], color=STATUS[status], lw=3.0,
-                            solid_capstyle="butt", path_effects=stroke, zorder=4)
-        ai, ao = t.area()
-        cmd = sc.heading(i, j)
-        ax.set_title(f"into cell ({i}, {j}) across its {_SIDE_NAME[side]} side, command {_heading_text(cmd)}°\n"
-                     f"area: inner {ai:.4g}, outer {ao:.4g} m·rad")
-        ax.set_xlabel("s (m along the border, from its " + ("south" if side in (Side.W, Side.E) else "west")
-                      + " end)")
-        ax.set_ylabel("θ, heading into the cell")
-        info["borders"].append({
-            "cell": (i, j), "side": side.value, "area_inner": ai, "area_outer": ao,
-            "lines": [_heading_text(h) for h in t.lines],
-        })
-    handles = [
-        _verdict_patch("unsafe", "inner box: proved unsafe"),
-        _verdict_patch("undecided", "outer box, not inner: undecided band"),
-        _verdict_patch("safe", "no outer box: proved safe"),
-        Line2D([], [], color=STATUS["unsafe"], lw=3, path_effects=stroke, label="exact-heading line: unsafe"),
-        Line2D([], [], color=STATUS["undecided"], lw=3, path_effects=stroke, label="exact-heading line: band"),
-        Line2D([], [], color="#000000", lw=0.9, ls=":", label="exact-heading line: safe"),
-    ]
-    fig.legend(handles=handles, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, 0.0),
-               handlelength=2.0, handleheight=1.3)
-    fig.subplots_adjust(hspace=0.6, wspace=0.35, bottom=0.1 + 0.12 / nrows)
-    return fig, info
 
 
 # ---------------------------------------------------------------------------
@@ -640,14 +509,14 @@ def _draw_witnesses(ax, result, picks, legend_rows: list):
 
 def witness_map(result, cap: int = WITNESS_CAP, mc=None) -> Rendered:
     """The witnesses of :func:`choose_witnesses` on the map, numbered, with a legend naming each."""
-    return _render(_draw_witness_map, result, cap, mc)
+    return render(_draw_witness_map, result, cap, mc)
 
 
 def _draw_witness_map(result, cap, mc):
     from matplotlib.lines import Line2D
 
     sc = result.scenario
-    fig = _figure(*_map_size(sc, extra_h=1.9 + 0.17 * math.ceil((min(cap, len(result.unsafe_cells())) + 3) / 2)))
+    fig = new_figure(*_map_size(sc, extra_h=1.9 + 0.17 * math.ceil((min(cap, len(result.unsafe_cells())) + 3) / 2)))
     ax = _map_axes(fig, sc)
     _fill_cells(ax, sc, result.cell_status, alpha=0.3, labels=False)
     unsafe = result.unsafe_cells()
@@ -687,149 +556,78 @@ def overlay_category(result, mc, i: int, j: int) -> str:
     return exact
 
 
-def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP) -> Rendered:
-    """Fig. 23: the exact verdicts, the cells with an unsafe Monte Carlo sample marked, the missed ones framed."""
-    return _render(_draw_overlay, result, mc, cap)
+def draw_verdicts(ax, result, *, alpha: float = 1.0, labels: bool | None = None) -> None:
+    """Every cell of ``result``'s map in its verdict's colour and hatch (obstacles, goals) on map axes ``ax``.
+
+    ``alpha`` < 1 draws the verdicts lighter (as a background); ``labels``:
+    write ``(i, j)`` in the cells (default: maps up to :data:`CELL_LABEL_MAX`).
+    """
+    _fill_cells(ax, result.scenario, result.cell_status, alpha=alpha, labels=labels)
 
 
-def _draw_overlay(result, mc, cap):
-    from matplotlib.lines import Line2D
+def draw_sampled(ax, result, sampled_unsafe, cap: int = WITNESS_CAP) -> dict:
+    """Monte Carlo marks on a verdict map: a black dot in each cell of ``sampled_unsafe`` (cells where a sample
+    reached the obstacle), a blue frame around each proved-unsafe cell not in it, with its numbered witness
+    (at most ``cap``), an orange dashed frame around a sampled-unsafe cell proved safe (a contradiction).
+
+    Returns ``{"missed": [...], "contradiction": [...], "drawn": [...]}`` (cells, row order).
+    """
     from matplotlib.patches import Rectangle
 
     sc = result.scenario
     d = float(sc.d)
-    cats = {c: overlay_category(result, mc, *c) for c in sc.free_cells()}
-    fig = _figure(*_map_size(sc, extra_h=2.3))
-    ax = _map_axes(fig, sc)
-    _fill_cells(ax, sc, result.cell_status, alpha=0.55, labels=False)
-    found = [c for c, k in cats.items() if k in ("both", "mc_only", "contradiction")]
+    found = sorted(set(map(tuple, sampled_unsafe)), key=lambda c: (c[1], c[0]))
     if found:
         ax.plot([(i + 0.5) * d for i, _ in found], [(j + 0.5) * d for _, j in found], ls="", marker="o",
                 ms=max(2.5, min(7.0, 90 / max(sc.nx, sc.ny))), color="#000000", mec="#ffffff", mew=0.5, zorder=6)
-    missed = [c for c in result.unsafe_cells() if cats[c] == "missed"]
+    hit = set(found)
+    missed = [c for c in result.unsafe_cells() if c not in hit]
     for (i, j) in missed:
         ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, edgecolor=WITNESS["missed"], linewidth=2.2, zorder=6))
-    bad = [c for c, k in cats.items() if k == "contradiction"]
+    bad = [c for c in found if sc.kind(*c) is CellKind.FREE and result.cell_status(*c) == "safe"]
     for (i, j) in bad:
         ax.add_patch(Rectangle((i * d, j * d), d, d, fill=False, edgecolor=WITNESS["accent"], linewidth=2.6,
                                linestyle="--", zorder=6))
-    picks = [(c, True) for c in missed[:cap]]
-    drawn = _draw_witnesses(ax, result, picks, [])
+    drawn = _draw_witnesses(ax, result, [(c, True) for c in missed[:cap]], [])
+    return {"missed": missed, "contradiction": bad, "drawn": drawn}
+
+
+def sampled_legend(contradiction: bool = False) -> list:
+    """Legend handles of :func:`draw_verdicts` with :func:`draw_sampled`."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        verdict_patch("unsafe", "proved unsafe"),
+        verdict_patch("safe", "proved safe"),
+        verdict_patch("undecided", "undecided (not safe)"),
+        Line2D([], [], ls="", marker="o", color="#000000", mec="#ffffff", label="a sample reached the obstacle"),
+        _patch("none", "proved unsafe, missed by sampling", edge=WITNESS["missed"], lw=2.2),
+        Line2D([], [], color=WITNESS["missed"], lw=1.3, marker="o", mec="#000000", label="its witness (numbered)"),
+        _patch(STATUS["obstacle"], "obstacle"),
+    ]
+    if contradiction:
+        handles.append(_patch("none", "sampled unsafe but proved safe (contradiction)", edge=WITNESS["accent"], lw=2.6))
+    return handles
+
+
+def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP) -> Rendered:
+    """Fig. 23: the exact verdicts, the cells with an unsafe Monte Carlo sample marked, the missed ones framed."""
+    return render(_draw_overlay, result, mc, cap)
+
+
+def _draw_overlay(result, mc, cap):
+    sc = result.scenario
+    cats = {c: overlay_category(result, mc, *c) for c in sc.free_cells()}
+    fig = new_figure(*_map_size(sc, extra_h=2.3))
+    ax = _map_axes(fig, sc)
+    _fill_cells(ax, sc, result.cell_status, alpha=0.55, labels=False)
+    marks = draw_sampled(ax, result, {c for c, k in cats.items() if k in ("both", "mc_only", "contradiction")}, cap)
+    missed, drawn = marks["missed"], marks["drawn"]
     n = {k: sum(1 for v in cats.values() if v == k) for k in ("both", "missed", "mc_only", "contradiction",
                                                               "undecided", "safe")}
     capped = f" ({len(drawn)} witnesses drawn, cap {cap})" if len(drawn) < len(missed) else ""
     ax.set_title(f"Monte Carlo ({mc.samples_per_cell} samples per cell, seed {mc.seed}) against the exact verdicts:\n"
                  f"sampling missed {len(missed)} of {n['both'] + n['missed']} proved-unsafe cells{capped}", pad=22)
-    handles = [
-        _verdict_patch("unsafe", "proved unsafe"),
-        _verdict_patch("safe", "proved safe"),
-        _verdict_patch("undecided", "undecided (not safe)"),
-        Line2D([], [], ls="", marker="o", color="#000000", mec="#ffffff", label="a sample reached the obstacle"),
-        _patch("none", "proved unsafe, missed by sampling", edge=WITNESS["missed"], lw=2.2),
-        Line2D([], [], color=WITNESS["missed"], lw=1.3, marker="o", mec="#000000",
-               label="its witness (numbered)"),
-        _patch(STATUS["obstacle"], "obstacle"),
-    ]
-    if n["contradiction"]:
-        handles.append(_patch("none", "sampled unsafe but proved safe (contradiction)", edge=WITNESS["accent"], lw=2.6))
+    handles = sampled_legend(bool(n["contradiction"]))
     _legend_below(ax, handles, ncol=2)
     return fig, {"counts": n, "missed": missed, "shown": drawn, "cap": cap}
-
-
-# ---------------------------------------------------------------------------
-# one cell's tube as heading slices
-# ---------------------------------------------------------------------------
-
-
-def choose_tube_cell(result) -> tuple[int, int] | None:
-    """The cell of :func:`tube_3d`: the unsafe cell whose estimated unsafe fraction is closest to 1/2
-    (ties: the first in row order), else the first undecided cell, else the first free cell."""
-    unsafe = result.unsafe_cells()
-    if unsafe:
-        return min(unsafe, key=lambda c: (abs(result.unsafe_fraction(*c)[0] - 0.5), c[1], c[0]))
-    und = result.undecided_cells()
-    if und:
-        return min(und, key=lambda c: (c[1], c[0]))
-    free = result.scenario.free_cells()
-    return free[0] if free else None
-
-
-def slice_points(result, cell: tuple[int, int], n: int = 16,
-                 headings=SLICE_HEADINGS) -> tuple[np.ndarray, np.ndarray]:
-    """An ``n x n`` grid of positions strictly inside ``cell`` at each heading of ``headings`` (degrees).
-
-    Returns the points ``(x, y, θ radians)``, heading by heading, x fastest,
-    and their verdicts from :meth:`VerifyResult.classify`.
-    """
-    sc = result.scenario
-    i, j = cell
-    d = float(sc.d)
-    g = (np.arange(n) + 0.5) / n
-    X, Y = np.meshgrid((i + g) * d, (j + g) * d, indexing="xy")
-    pts = np.concatenate([np.column_stack([X.ravel(), Y.ravel(), np.full(n * n, math.radians(h))])
-                          for h in headings])
-    return pts, result.classify(pts)
-
-
-def heading_slices(result, cell: tuple[int, int] | None = None, n: int = 16) -> Rendered:
-    """``cell``'s backward reachable tube (default :func:`choose_tube_cell`) at eight headings."""
-    return _render(_draw_slices, result, cell, n)
-
-
-def _draw_slices(result, cell, n):
-    from matplotlib.lines import Line2D
-
-    sc = result.scenario
-    cell = cell if cell is not None else choose_tube_cell(result)
-    heads = SLICE_HEADINGS
-    fig = _figure(8.6, 5.3)
-    info: dict = {"cell": cell, "grid": (n, n), "headings": list(heads)}
-    if cell is None:  # pragma: no cover - a scenario always has a free cell
-        return fig, info
-    i, j = cell
-    d = float(sc.d)
-    pts, verdict = slice_points(result, cell, n, heads)
-    codes = np.select([verdict == "unsafe", verdict == "undecided"], [2, 1], 0).reshape(len(heads), n, n)
-    info.update({"points": int(len(pts)), "unsafe": int((codes == 2).sum()), "undecided": int((codes == 1).sum()),
-                 "per_heading": {h: int((codes[k] == 2).sum()) for k, h in enumerate(heads)}})
-    edges_x = (i + np.arange(n + 1) / n) * d
-    edges_y = (j + np.arange(n + 1) / n) * d
-    w = result.witness(i, j)
-    wdeg = display_deg(math.degrees(w.theta)) if w is not None else None
-    near = (min(range(len(heads)), key=lambda k: min(abs(wdeg - heads[k]), 360 - abs(wdeg - heads[k])))
-            if wdeg is not None else None)
-    axes = fig.subplots(2, 4, sharex=True, sharey=True)
-    for k, (ax, h) in enumerate(zip(axes.ravel(), heads)):
-        # codes[k] is indexed [y, x]; boxes want [x, y]
-        _code_boxes(ax, codes[k].T, edges_x, edges_y, f"slice{h}")
-        ax.set_xlim(i * d, (i + 1) * d)
-        ax.set_ylim(j * d, (j + 1) * d)
-        ax.set_aspect("equal")
-        ax.set_title(f"θ = {h}°: {int((codes[k] == 2).sum())}/{n * n} unsafe", fontsize=8.5)
-        ax.set_xticks([i * d, (i + 0.5) * d, (i + 1) * d], [f"{v:g}" for v in (i * d, (i + 0.5) * d, (i + 1) * d)])
-        ax.set_yticks([j * d, (j + 0.5) * d, (j + 1) * d], [f"{v:g}" for v in (j * d, (j + 0.5) * d, (j + 1) * d)])
-        # the heading as an arrow in the corner
-        cx, cy, L = (i + 0.86) * d, (j + 0.86) * d, 0.1 * d
-        ax.annotate("", xy=(cx + L * math.cos(math.radians(h)), cy + L * math.sin(math.radians(h))),
-                    xytext=(cx - L * math.cos(math.radians(h)), cy - L * math.sin(math.radians(h))),
-                    arrowprops={"arrowstyle": "-|>", "color": "#000000", "lw": 1.2}, zorder=6)
-        ax.tick_params(labelsize=7)
-        if k == near:
-            ax.plot([w.x], [w.y], marker="*", ms=11, color="#ffffff", mec="#000000", mew=1.0, ls="", zorder=7,
-                    clip_on=False)
-    for ax in axes[1]:
-        ax.set_xlabel("x (m)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("y (m)")
-    cmd = sc.heading(i, j)
-    fig.suptitle(f"Backward reachable tube in cell ({i}, {j}), command {_heading_text(cmd)}°: the cell at eight "
-                 f"headings,\n{n} × {n} positions each, every one classified by the verifier", fontsize=9.5)
-    handles = [_verdict_patch("unsafe", "unsafe (proved)"), _verdict_patch("undecided", "undecided"),
-               _verdict_patch("safe", "safe (proved)")]
-    if w is not None:
-        handles.append(Line2D([], [], ls="", marker="*", ms=10, color="#ffffff", mec="#000000",
-                              label=f"the cell's witness (θ = {wdeg:.1f}°, in the nearest slice)"))
-    fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False, bbox_to_anchor=(0.5, 0.0),
-               handlelength=2.0, handleheight=1.3)
-    fig.subplots_adjust(bottom=0.17, top=0.86, hspace=0.35, wspace=0.12)
-    return fig, info

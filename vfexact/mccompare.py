@@ -417,138 +417,135 @@ def _figure(w: float, h: float):
     return fig
 
 
+def samples_needed(p: float, probability: float = 0.95) -> float:
+    """Samples per cell that find a set of measure ``p`` with ``probability``: ``ln(1 - P) / ln(1 - p)``.
+
+    ``inf`` for ``p = 0`` (no number of samples is enough), 1 for ``p = 1``.
+    """
+    p = float(p)
+    if not (0.0 <= p <= 1.0):
+        raise InputError(f"p must lie in [0, 1], got {p!r}")
+    if p == 0.0:
+        return math.inf
+    if p == 1.0:
+        return 1.0
+    return math.log1p(-probability) / math.log1p(-p)
+
+
+#: At most this many missed cells are listed in the middle panel (the rarest).
+PLOT_CELLS = 15
+
+
 def plot_comparison(comparison: MonteCarloComparison, path=None, *, run: RunComparison | None = None) -> bytes:
     """Draw the comparison as a PNG; write it to ``path`` if given and return its bytes.
 
-    Left: the map (like the paper's Fig. 23) — cells proved unsafe (light
-    blue), cells ``run`` found unsafe (yellow dot), undecided cells (grey),
-    the proved-unsafe cells ``run`` missed (red frame) with their witness
-    trajectories.  ``run`` defaults to the run with the most samples (the
-    first such).  Right: detection probability ``1 - (1 - p)^N`` against ``N``
-    for the proved-unsafe cells missed by some run, with the bounds of ``p``
-    as a band, and the run's sample counts marked (the message of the
-    paper's Fig. 21).  Third: the expected number of proved-unsafe cells
-    missed against ``N``, with the counts the runs missed.  Drawn on the Agg canvas under matplotlib's default
-    style, without a timestamp, so the same comparison gives the same bytes.
+    Left: the map (like the paper's Fig. 23) in the report's colours
+    (:func:`vfexact.figures.draw_verdicts`, :func:`~vfexact.figures.draw_sampled`):
+    the exact verdicts, a black dot where ``run`` found a sample reaching the
+    obstacle, a blue frame and the witness trajectory where it missed a
+    proved-unsafe cell.  ``run`` defaults to the run with the most samples
+    (the first such).  Middle: for the proved-unsafe cells ``run`` missed
+    (the :data:`PLOT_CELLS` rarest), how many samples per cell Monte Carlo
+    needs to find each with probability 95 %, ``ln 0.05 / ln(1 - p)``, from
+    the bounds of its unsafe fraction ``p`` (a bar from the upper bound of
+    ``p``, fewest samples, to the lower bound; an arrow where the lower
+    bound is 0: no number of samples is certain to be enough), the estimate
+    marked where it is above 0, and the runs' sample counts as vertical
+    lines (the message of the paper's Fig. 21).  Right: the expected number
+    of proved-unsafe cells missed against ``N``, with the counts the runs
+    missed.  Drawn on the Agg canvas under matplotlib's default style,
+    without a timestamp, so the same comparison gives the same bytes.
     """
     import matplotlib
-    from matplotlib.patches import Rectangle
+    from matplotlib.lines import Line2D
 
-    from .scenario import CellKind
+    from .figures import draw_sampled, draw_verdicts, map_axes, sampled_legend
+    from .palette import OKABE_ITO, WITNESS
 
     if run is None:
         top = max(r.samples_per_cell for r in comparison.runs)
         run = next(r for r in comparison.runs if r.samples_per_cell == top)
     vr = comparison.verify_result
     sc = vr.scenario
-    d = float(sc.d)
     defaults = {k: v for k, v in matplotlib.rcParamsDefault.items()
                 if k not in ("backend", "backend_fallback", "interactive")}
     with matplotlib.rc_context():
         matplotlib.rcParams.update(defaults)
         matplotlib.rcParams.update({"font.family": "DejaVu Sans", "font.size": 8, "axes.titlesize": 9,
-                                    "legend.fontsize": 7, "svg.hashsalt": "vfexact"})
-        fig = _figure(19, 6.4)
-        gs = fig.add_gridspec(1, 3, width_ratios=[1.45, 1, 0.8])
+                                    "legend.fontsize": 7.5, "svg.hashsalt": "vfexact"})
+        fig = _figure(19, 7.4)
+        gs = fig.add_gridspec(1, 3, width_ratios=[1.35, 1.1, 0.8], wspace=0.32, bottom=0.2, top=0.88)
         ax, bx, cx = fig.add_subplot(gs[0]), fig.add_subplot(gs[1]), fig.add_subplot(gs[2])
-        found = set(run.found)
-        missed = set(run.missed)
-        for j in range(sc.ny):
-            for i in range(sc.nx):
-                kind = sc.kind(i, j)
-                x0, y0 = i * d, j * d
-                if kind is CellKind.OBSTACLE:
-                    ax.add_patch(Rectangle((x0, y0), d, d, facecolor="#b22222", edgecolor="none"))
-                    continue
-                if kind is CellKind.GOAL:
-                    ax.add_patch(Rectangle((x0, y0), d, d, facecolor="#ffffff", edgecolor="none"))
-                    ax.plot([x0 + d / 2], [y0 + d / 2], marker="*", color="#daa520", markersize=12)
-                    continue
-                st = vr.cell_status(i, j)
-                face = {"unsafe": "#9ecae1", "undecided": "#d9d9d9", "safe": "#ffffff"}[st]
-                ax.add_patch(Rectangle((x0, y0), d, d, facecolor=face, edgecolor="#f0f0f0", linewidth=0.3))
-                if (i, j) in found:
-                    ax.add_patch(Rectangle((x0 + 0.25 * d, y0 + 0.25 * d), 0.5 * d, 0.5 * d,
-                                           facecolor="#ffd700", edgecolor="none"))
-        for c in sorted(missed, key=lambda c: (c[1], c[0])):
-            i, j = c
-            ax.add_patch(Rectangle((i * d, j * d), d, d, facecolor="none", edgecolor="#d62728", linewidth=1.6))
-            w = vr.witness(i, j)
-            if w is None or w.trajectory is None:
-                continue
-            xs, ys = [], []
-            for piece in w.trajectory.pieces:
-                for (px, py) in piece.sample(24):
-                    xs.append(px)
-                    ys.append(py)
-            ax.plot(xs, ys, color="#d62728", linewidth=0.9)
-            ax.plot([w.x], [w.y], marker="o", color="#d62728", markersize=3)
-        ax.set_xlim(0, sc.nx * d)
-        ax.set_ylim(0, sc.ny * d)
-        ax.set_aspect("equal")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_title(f"proved unsafe (blue) vs Monte Carlo unsafe, {run.samples_per_cell} samples/cell, "
-                     f"seed {run.seed} (yellow);\nmissed proved-unsafe cells (red) with witness trajectories")
-        from matplotlib.lines import Line2D
-        from matplotlib.patches import Patch
+        map_axes(ax, sc)
+        draw_verdicts(ax, vr, alpha=0.55, labels=False)
+        marks = draw_sampled(ax, vr, set(run.found), cap=len(run.missed))
+        ax.set_title(f"Monte Carlo, {run.samples_per_cell} samples per cell, seed {run.seed}, against the exact "
+                     f"verdicts:\nsampling missed {len(run.missed)} of {len(vr.unsafe_cells())} proved-unsafe cells",
+                     pad=20)
+        ax.legend(handles=sampled_legend(bool(marks["contradiction"])), loc="upper center",
+                  bbox_to_anchor=(0.5, -0.09), ncol=2, frameon=False, handleheight=1.3)
 
-        ax.legend(handles=[
-            Patch(facecolor="#9ecae1", label=f"proved unsafe ({len(vr.unsafe_cells())})"),
-            Patch(facecolor="#ffd700", label=f"Monte Carlo unsafe ({len(run.found)})"),
-            Patch(facecolor="#d9d9d9", label=f"undecided ({len(vr.undecided_cells())})"),
-            Patch(facecolor="#b22222", label="obstacle"),
-            Line2D([], [], color="#d62728", label=f"missed, witness ({len(run.missed)})"),
-        ], loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
-
-        # detection probability against N, for the cells the run missed (rarest first)
-        nmax = max(comparison.sample_counts())
-        grid = np.unique(np.round(np.logspace(0, math.log10(max(10 * nmax, 10)), 120)).astype(int))
+        # samples needed to find each missed cell with probability 95 %
         probs = comparison.probabilities
         cells = sorted(run.missed, key=lambda c: (probs[c].estimate, probs[c].upper, c[1], c[0]))
-        palette = matplotlib.colormaps["tab10"]
-        shown = cells[:10]
+        shown = cells[:PLOT_CELLS]
+        nmax = max(comparison.sample_counts())
+        finite = [samples_needed(probs[c].upper) for c in shown] + [samples_needed(probs[c].lower) for c in shown]
+        finite = [v for v in finite if math.isfinite(v)]
+        right = 10 ** math.ceil(math.log10(max([10 * nmax] + finite)))
         for k, c in enumerate(shown):
             pr = probs[c]
-            det = np.array([pr.detection(int(n)) for n in grid])
-            col = palette(k % 10)
-            bx.fill_between(grid, det[:, 1], det[:, 2], color=col, alpha=0.12, linewidth=0)
-            bx.plot(grid, det[:, 0], color=col, linewidth=1.2,
-                    label=f"cell {c}: p = {pr.estimate:.1e} [{pr.lower:.1e}, {pr.upper:.1e}]")
+            y = len(shown) - 1 - k
+            lo_n = samples_needed(pr.upper)
+            hi_n = samples_needed(pr.lower)
+            bx.plot([lo_n, min(hi_n, right)], [y, y], color=WITNESS["missed"], lw=5, solid_capstyle="butt")
+            if not math.isfinite(hi_n):
+                bx.annotate("", xy=(right, y), xytext=(right / 3, y),
+                            arrowprops={"arrowstyle": "-|>", "color": WITNESS["missed"], "lw": 1.5})
+            if pr.estimate > 0:
+                bx.plot([samples_needed(pr.estimate)], [y], marker="|", ms=12, mew=2.2, color="#000000")
         for n in comparison.sample_counts():
-            bx.axvline(n, color="#555555", linestyle=":", linewidth=0.8)
+            bx.axvline(n, color="#555555", linestyle=":", linewidth=1.0)
+            bx.text(n, 1.0, f" N = {n}", transform=bx.get_xaxis_transform(), fontsize=7, va="bottom", ha="left",
+                    color="#333333")
         bx.set_xscale("log")
-        bx.set_ylim(0, 1.0)
-        bx.set_xlabel("samples per cell N")
-        bx.set_ylabel("P(N samples find the cell) = 1 - (1 - p)^N")
-        more = f" (10 rarest of {len(cells)})" if len(cells) > 10 else ""
-        bx.set_title(f"detection probability of the cells missed with N={run.samples_per_cell}{more};\n"
-                     f"shaded: bounds of p at confidence {comparison.confidence:g}")
-        if shown:
-            bx.legend(loc="upper left", frameon=False)
-        else:
+        bx.set_xlim(1, right)
+        bx.set_ylim(-0.8, max(len(shown), 1) - 0.2)
+        bx.set_yticks(range(len(shown)),
+                      [f"({c[0]}, {c[1]})  p ≤ {probs[c].upper:.1e}" for c in reversed(shown)])
+        bx.set_xlabel("samples per cell that find the cell with probability 95 %:  ln 0.05 / ln(1 − p)")
+        more = f", the {len(shown)} rarest of {len(cells)}" if len(cells) > len(shown) else ""
+        bx.set_title(f"cells missed with N = {run.samples_per_cell}{more}: how many samples would find them?\n"
+                     f"bar: from the upper to the lower bound of p (confidence {comparison.confidence:g})", pad=14)
+        bx.legend(handles=[Line2D([], [], color=WITNESS["missed"], lw=5,
+                                  label="samples needed, over the bounds of p (arrow: lower bound 0, no N suffices)"),
+                           Line2D([], [], ls="", marker="|", ms=12, mew=2.2, color="#000000",
+                                  label="at the estimate of p (where it is above 0)"),
+                           Line2D([], [], color="#555555", ls=":", label="sample counts of the runs")],
+                  loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
+        if not shown:
             bx.text(0.5, 0.5, "no proved-unsafe cell was missed", transform=bx.transAxes, ha="center")
 
         # expected number of proved-unsafe cells missed against N, and what the runs missed
+        grid = np.unique(np.round(np.logspace(0, math.log10(max(10 * nmax, 10)), 120)).astype(int))
         nu = len(vr.unsafe_cells())
         exp = np.array([comparison.expected_found(int(n)) for n in grid])
-        cx.fill_between(grid, nu - exp[:, 2], nu - exp[:, 1], color="#9ecae1", alpha=0.5, linewidth=0,
+        cx.fill_between(grid, nu - exp[:, 2], nu - exp[:, 1], color=OKABE_ITO["sky_blue"], alpha=0.45, linewidth=0,
                         label="bounds (sum of per-cell bounds)")
-        cx.plot(grid, nu - exp[:, 0], color="#1f77b4", linewidth=1.2, label="expected missed")
+        cx.plot(grid, nu - exp[:, 0], color=OKABE_ITO["blue"], linewidth=1.4, label="expected missed")
         seeds = sorted({r.seed for r in comparison.runs})
         for k, sd in enumerate(seeds):
             pts = sorted((r.samples_per_cell, len(r.missed)) for r in comparison.runs if r.seed == sd)
             cx.plot([p[0] for p in pts], [p[1] for p in pts], linestyle="none", marker="ox^sd"[k % 5],
-                    color="#d62728", markersize=5, markerfacecolor="none" if k else "#d62728",
+                    color="#000000", markersize=5, markerfacecolor="none" if k else "#000000",
                     label=f"missed by the run, seed {sd}")
         cx.set_xscale("log")
         cx.set_yscale("symlog", linthresh=1)
         cx.set_ylim(0, max(nu, 1) * 1.2)
         cx.set_xlabel("samples per cell N")
         cx.set_ylabel("proved-unsafe cells missed")
-        cx.set_title(f"expected proved-unsafe cells missed, of {nu}:\nsum over cells of (1 - p)^N")
-        cx.legend(loc="lower left", frameon=False)
-        fig.tight_layout()
+        cx.set_title(f"expected proved-unsafe cells missed, of {nu}:\nsum over cells of (1 - p)^N", pad=14)
+        cx.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=100, metadata={"Software": None}, facecolor="white")
     png = buf.getvalue()

@@ -45,11 +45,13 @@ from typing import Any, Callable, Sequence
 
 from . import __version__
 from . import figures as FIG
+from . import figures_cell as CELLFIG
 from .errors import InputError
 from .palette import HATCH_INK, STATUS
 from .scenario import exact_text
 
-__all__ = ["write_report", "render_html", "software_versions", "FIGURE_FILES", "report_date", "command_text"]
+__all__ = ["write_report", "render_html", "software_versions", "FIGURE_FILES", "report_date", "command_text",
+           "verdict_sentence"]
 
 #: The figures of the report, in order: (file stem, title).  Each is written as ``figures/STEM.svg`` and ``.png``.
 FIGURE_FILES = (
@@ -317,7 +319,8 @@ def command_text(command_line: Sequence[str] | str | None) -> str | None:
     return shlex.join(head + argv[1:])
 
 
-def _verdict(counts: dict) -> dict:
+def verdict_sentence(counts: dict) -> dict:
+    """The top line: ``{"kind", "head", "text"}`` from the counts (``unsafe``, ``safe``, ``undecided``, ``free``)."""
     u, s, n, free = counts["unsafe"], counts["safe"], counts["undecided"], counts["free"]
     if u:
         return {"kind": "unsafe", "head": "Not safe.",
@@ -572,7 +575,7 @@ def render_html(result, figures: dict[str, "FIG.Rendered"], *, scenario_path=Non
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
     template = env.get_template("report.html.j2")
     return template.render(
-        title=title, css=Markup(_css()), verdict=_verdict(counts), counts=counts,
+        title=title, css=Markup(_css()), verdict=verdict_sentence(counts), counts=counts,
         scenario={"name": sc.name, "file": Path(scenario_path).name if scenario_path is not None else None,
                   "file_sha256": file_sha, "nx": sc.nx, "ny": sc.ny, "d": exact_text(sc.d), "r": exact_text(sc.r),
                   "tie": sc.tie.value, "outside": sc.outside.value},
@@ -639,12 +642,12 @@ def write_report(result, out_dir, scenario_path=None, montecarlo=None, *, json_p
         raise InputError(f"cannot create the output directory {str(fig_dir)!r}: {exc.strerror}") from None
     jobs: list[tuple[str, Callable[[], FIG.Rendered]]] = [
         ("safety-map", lambda: FIG.safety_map(result)),
-        ("border-sets", lambda: FIG.border_sets(result, border_count)),
+        ("border-sets", lambda: CELLFIG.border_sets(result, border_count)),
         ("witnesses", lambda: FIG.witness_map(result, witness_cap, montecarlo)),
     ]
     if montecarlo is not None:
         jobs.append(("montecarlo-overlay", lambda: FIG.montecarlo_overlay(result, montecarlo, witness_cap)))
-    jobs.append(("heading-slices", lambda: FIG.heading_slices(result, tube_cell)))
+    jobs.append(("heading-slices", lambda: CELLFIG.heading_slices(result, tube_cell)))
     figures: dict[str, FIG.Rendered] = {}
     for k, (stem, job) in enumerate(jobs):
         if progress:

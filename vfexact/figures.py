@@ -392,8 +392,9 @@ def verdict_boxes(ax, code: np.ndarray, xe: np.ndarray, ye: np.ndarray, gid: str
         for c, status in names.items():
             for a, b in runs(code[:, q] == c):
                 box = (xe[a], ye[q], xe[b] - xe[a], ye[q + 1] - ye[q])
-                r = Rectangle(box[:2], box[2], box[3], facecolor=STATUS[status], edgecolor="none", linewidth=0,
-                              zorder=1)
+                # an edge in the fill colour closes the hairline seams between neighbouring rows
+                r = Rectangle(box[:2], box[2], box[3], facecolor=STATUS[status], edgecolor=STATUS[status],
+                              linewidth=0.4, zorder=1)
                 r.set_gid(f"box-{status}-{gid}-{q}-{a}")
                 _add(ax, r)
                 rects[status].append(box)

@@ -415,6 +415,7 @@ def _css() -> str:
 _CSS_TEMPLATE = """
 :root { color-scheme: light; }
 body { font-family: "DejaVu Sans", "Helvetica Neue", Arial, sans-serif; font-size: 15px; line-height: 1.45;
+       -webkit-print-color-adjust: exact; print-color-adjust: exact;
        color: #1d1d1d; background: #ffffff; margin: 0; }
 main { max-width: 1100px; margin: 0 auto; padding: 1.2em 1.6em 3em; }
 h1 { font-size: 1.55em; margin: 0.4em 0 0.3em; }
@@ -436,7 +437,8 @@ table.kv th { background: #f7f7f7; font-weight: 600; white-space: nowrap; }
 table.kv td { overflow-wrap: anywhere; }
 table.facts { width: 100%; }
 table.data { width: 100%; font-size: 0.84em; }
-table.data td { font-variant-numeric: tabular-nums; overflow-wrap: anywhere; }
+table.data td { font-variant-numeric: tabular-nums; }
+table.data td code, table.data td:last-child { white-space: nowrap; }
 table.data td:first-child { white-space: nowrap; }
 .table-wrap { max-width: 100%; overflow-x: auto; }
 code.hash, code.command { overflow-wrap: anywhere; word-break: break-all; }
@@ -469,6 +471,9 @@ ul.tight li { margin: 0.15em 0; }
   table.data { font-size: 0.78em; }
   th, td { padding: 0.2em 0.3em; }
 }
+@media (max-width: 1150px) {
+  table.data td, table.data td code, table.data td:last-child { white-space: normal; overflow-wrap: anywhere; }
+}
 @page { size: A4; margin: 14mm 12mm; }
 @media print {
   body { font-size: 10.5pt; }
@@ -477,7 +482,8 @@ ul.tight li { margin: 0.15em 0; }
   figure, tr, .box { break-inside: avoid; }
   h2, h3 { break-after: avoid; }
   figure img { border: none; }
-  table.data { font-size: 8pt; }
+  table.data { font-size: 7.5pt; }
+  table.data td, table.data td code, table.data td:last-child { white-space: normal; overflow-wrap: anywhere; }
   a { color: inherit; text-decoration: none; }
 }
 """

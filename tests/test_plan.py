@@ -21,11 +21,11 @@ import pytest
 from shapely.geometry import MultiPolygon, Point, Polygon, box
 
 from vfexact import CellKind, InputError, Scenario, load_scenario
+from vfexact.cli.plan import add_cli
 from vfexact.plan import (
     DEFAULT_MARGIN_CELLS,
-    LocalProjection,
+    Projection,
     Zones,
-    add_cli,
     build_plan,
     load_zones,
     plan,
@@ -423,20 +423,31 @@ def test_load_zones_missing_file(tmp_path):
         load_zones(tmp_path / "nope.geojson")
 
 
-def test_lonlat_is_projected_about_the_bounding_box_centre(tmp_path):
+def test_lonlat_is_projected_to_the_utm_zone_of_the_bounding_box_centre(tmp_path):
+    from pyproj import Geod
+
     s = 0.001
     doc = {"type": "FeatureCollection", "features": [feature({"type": "Polygon", "coordinates": square(-95.946, 36.152, s)})]}
     path = write(tmp_path, doc)
     zones = load_zones(path, lonlat=True)
     proj = zones.projection
-    assert isinstance(proj, LocalProjection)
+    assert isinstance(proj, Projection)
     assert proj.lon0 == pytest.approx(-95.946 + s / 2) and proj.lat0 == pytest.approx(36.152 + s / 2)
-    minx, miny, maxx, maxy = zones[0].bounds
-    k = math.pi / 180 * 6_371_008.8 * s
-    assert maxx - minx == pytest.approx(k * math.cos(math.radians(proj.lat0)))
-    assert maxy - miny == pytest.approx(k)
-    assert (minx + maxx) / 2 == pytest.approx(0, abs=1e-6)
-    assert proj.to_lonlat(*proj.to_local(-95.9, 36.1)) == pytest.approx((-95.9, 36.1))
+    # zone floor((lon + 180) / 6) + 1 = floor(84.0545 / 6) + 1 = 15, north: EPSG:32615
+    assert proj.crs == "EPSG:32615" and zones.crs == "EPSG:32615"
+    # UTM by definition: the central meridian of zone 15 (-93) has easting 500000 m, the equator northing 0
+    assert proj.to_local(-93.0, 0.0) == pytest.approx((500000.0, 0.0), abs=1e-6)
+    # the square's sides, against geodesic lengths on the WGS 84 ellipsoid (the UTM scale is within 0.1 %)
+    geod = Geod(ellps="WGS84")
+    lon0, lat0 = -95.946, 36.152
+    south = geod.inv(lon0, lat0, lon0 + s, lat0)[2]
+    west = geod.inv(lon0, lat0, lon0, lat0 + s)[2]
+    ring = np.asarray(zones[0].exterior.coords)
+    sw, se, nw = proj.to_local(lon0, lat0), proj.to_local(lon0 + s, lat0), proj.to_local(lon0, lat0 + s)
+    assert math.dist(sw, se) == pytest.approx(south, rel=1e-3)
+    assert math.dist(sw, nw) == pytest.approx(west, rel=1e-3)
+    assert min(map(tuple, ring), key=lambda p: p[0] + p[1]) == pytest.approx(sw, abs=1e-6)
+    assert proj.to_lonlat(*proj.to_local(-95.9, 36.1)) == pytest.approx((-95.9, 36.1), abs=1e-9)
     # metres read as degrees are refused
     far = {"type": "FeatureCollection", "features": [feature({"type": "Polygon", "coordinates": square(0, 0, 300)})]}
     with pytest.raises(InputError, match="not a longitude/latitude"):
@@ -556,7 +567,8 @@ def test_cli_lonlat(tmp_path):
     out = tmp_path / "s.json"
     rc, text, err = run_cli(["plan", "--nofly", str(zones), "--lonlat", "--goal", "-95.9445", "36.1535", "--out", str(out)])
     assert rc == 0, err
-    assert "lon/lat projected about lon -95.9455000, lat 36.1525000" in text
+    assert "lon/lat projected to EPSG:32615 (the UTM zone of lon -95.9455000, lat 36.1525000)" in text
+    assert load_scenario(out).frame.crs == "EPSG:32615"
     rc, _, err = run_cli(["plan", "--nofly", str(zones), "--lonlat", "--goal", "500", "36", "--out", str(out)])
     assert rc == 2 and "not a longitude and latitude" in err
 

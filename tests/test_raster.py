@@ -17,7 +17,8 @@ from vfexact import fields
 from vfexact.errors import InputError
 from vfexact.geometry import Side, border_xy
 from vfexact.montecarlo import montecarlo
-from vfexact.raster import FORMAT, SIDE_NAMES, RasterResult, add_cli, from_exact, load_npz, rasterize
+from vfexact.cli.raster import add_cli
+from vfexact.raster import FORMAT, SIDE_NAMES, RasterResult, from_exact, load_npz, rasterize
 
 LOW = {"W": -90, "S": 0, "E": 90, "N": 180}
 

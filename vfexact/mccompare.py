@@ -40,25 +40,23 @@ detection probabilities are statistical statements at the stated confidence.
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, TextIO
+from typing import Any, Iterable
 
 import numpy as np
 
-from .errors import InputError, VfexactError
+from .errors import InputError
 
 __all__ = [
     "SCHEMA",
     "CellProbability",
     "MonteCarloComparison",
     "RunComparison",
-    "add_cli",
     "compare_montecarlo",
     "detection_probability",
     "plot_comparison",
@@ -558,67 +556,8 @@ def plot_comparison(comparison: MonteCarloComparison, path=None, *, run: RunComp
 
 
 # ---------------------------------------------------------------------------
-# command line
+# summary text
 # ---------------------------------------------------------------------------
-
-
-def _sample_list(text: str) -> list[int]:
-    """``10,100,1000``: positive integers, distinct."""
-    parts = [t.strip() for t in text.split(",")]
-    out = []
-    for t in parts:
-        try:
-            v = int(t)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}") from None
-        if v < 1:
-            raise argparse.ArgumentTypeError(f"expected comma-separated positive integers, got {text!r}")
-        out.append(v)
-    if len(set(out)) != len(out):
-        raise argparse.ArgumentTypeError(f"sample counts must be distinct, got {text!r}")
-    return out
-
-
-def add_cli(sub) -> argparse.ArgumentParser:
-    """Register the ``compare-mc`` subcommand on an argparse subparsers object; returns its parser.
-
-    ``vfexact compare-mc SCENARIO --samples 10,100,1000 [--seed S] [--repeats K]
-    [--out DIR] [--tol T] [--refine N] [--quiet] [--json]``.  Exit status 0
-    when the comparison ran, 2 on bad input.
-    """
-    from .cli import _non_negative_int, _positive_int, _tolerance
-
-    p = sub.add_parser(
-        "compare-mc",
-        help="Monte Carlo against the exact verifier: the proved-unsafe cells sampling misses",
-        description=(
-            "Run the exact verifier and Monte Carlo with N samples per cell for each N given, and "
-            "compare: the cells Monte Carlo finds, the cells the verifier proves unsafe that it "
-            "misses (each with a witness confirmed by a 50-digit simulation), and per cell the "
-            "probability 1 - (1 - p)^N that N uniform samples find it, from the certified unsafe "
-            "fraction p (statistical bounds at the verifier's confidence). Writes DIR/compare-mc.json "
-            "and DIR/compare-mc.png."
-        ),
-        epilog="Exit status: 0 when the comparison ran, 2 on bad input.",
-    )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (JSON, format version 1)")
-    p.add_argument("--samples", type=_sample_list, default=[10, 100, 1000], metavar="N1,N2,...",
-                   help="Monte Carlo samples per cell, one run each (default 10,100,1000)")
-    p.add_argument("--seed", type=_non_negative_int, default=0, metavar="S",
-                   help="Monte Carlo seed of every run (default 0; with one seed the samples are nested)")
-    p.add_argument("--repeats", type=_positive_int, default=1, metavar="K",
-                   help="runs per sample count, with seeds S, S+1, ..., S+K-1 (default 1)")
-    p.add_argument("--refine", type=_non_negative_int, default=DEFAULT_REFINE_SAMPLES, metavar="N",
-                   help=f"fresh certified samples per missed or rare cell for its unsafe fraction "
-                        f"(default {DEFAULT_REFINE_SAMPLES}; 0: the verifier's estimate only)")
-    p.add_argument("--tol", type=_tolerance, default=None, metavar="T",
-                   help="verifier box size as a fraction of the cell size (default 1/32)")
-    p.add_argument("--out", default="compare-mc-out", metavar="DIR",
-                   help="directory for compare-mc.json and compare-mc.png (default compare-mc-out)")
-    p.add_argument("--json", action="store_true", help="print the JSON report instead of the summary")
-    p.add_argument("--quiet", action="store_true", help="no progress display on standard error")
-    p.set_defaults(run=_cmd_compare_mc)
-    return p
 
 
 def _deg(th: float) -> float:
@@ -701,44 +640,3 @@ def summary_text(path: str, cmp: MonteCarloComparison) -> str:
     lines.append("")
     lines.append("The missed cells are proved unsafe; detection probabilities are statistical.")
     return "\n".join(lines) + "\n"
-
-
-def _cmd_compare_mc(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    from .cli import run_verify
-    from .montecarlo import montecarlo
-    from .progress import progress_bar
-    from .scenario import load_scenario
-
-    try:
-        scenario = load_scenario(args.scenario)
-        outdir = Path(args.out)
-        try:
-            outdir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the output directory {str(outdir)!r}: {exc.strerror}") from None
-        if not scenario.free_cells():
-            raise InputError("the scenario has no free cells")
-        vres = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err)
-        mcs = []
-        for rep in range(args.repeats):
-            for n in args.samples:
-                with progress_bar(f"montecarlo N={n} seed {args.seed + rep}", enabled=not args.quiet,
-                                  stream=err) as update:
-                    mcs.append(montecarlo(scenario, n, args.seed + rep, progress=update))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # the summary reports contradictions itself
-            cmp = compare_montecarlo(vres, mcs, refine_samples=args.refine)
-        cmp.to_json(outdir / "compare-mc.json", scenario_path=args.scenario)
-        plot_comparison(cmp, outdir / "compare-mc.png")
-    except VfexactError as exc:
-        err.write(f"vfexact compare-mc: error: {exc}\n")
-        return 2
-    if args.json:
-        out.write(json.dumps(cmp.to_dict(), indent=1, sort_keys=True, allow_nan=False) + "\n")
-    else:
-        out.write(summary_text(args.scenario, cmp))
-        out.write(f"report:    {outdir / 'compare-mc.json'}\nfigure:    {outdir / 'compare-mc.png'}\n")
-    if cmp.contradictions():
-        err.write(f"vfexact compare-mc: CONTRADICTION: Monte Carlo unsafe samples in proved-safe cells "
-                  f"{cmp.contradictions()}\n")
-    return 0

@@ -7,8 +7,8 @@ marks the cell of the goal, and fills every other cell with a commanded
 heading from a wavefront planner.  :func:`build_plan` does the same and also
 returns what the scenario file cannot hold (the grid's origin in the zones'
 frame, the cost-to-go, which cells cannot reach the goal).
-:func:`load_zones` reads the zones from a GeoJSON file, and :func:`add_cli`
-registers the ``vfexact plan`` command.  ``docs/plan.md`` is the user guide.
+:func:`load_zones` reads the zones from a GeoJSON file; the ``vfexact plan``
+command is :mod:`vfexact.cli.plan`.  ``docs/plan.md`` is the user guide.
 
 Frame and grid
 --------------
@@ -37,7 +37,6 @@ neighbouring cells.  Headings are rounded to an exact decimal resolution
 
 from __future__ import annotations
 
-import argparse
 import decimal
 import heapq
 import json
@@ -46,28 +45,27 @@ import os
 from dataclasses import dataclass, field
 from decimal import Decimal
 from fractions import Fraction
-from typing import Any, Iterable, Iterator, Sequence, TextIO
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from .cli import _non_negative_int, _positive_int
-from .errors import InputError, ScenarioError, VfexactError
-from .scenario import Outside, Scenario, Tie, fraction_to_decimal_text, load_scenario
+from .errors import InputError, ScenarioError
+from .gis.frame import Frame, check_crs, from_lonlat, to_lonlat, utm_crs_for
+from .scenario import Outside, Scenario, Tie, fraction_to_decimal_text
 
 __all__ = [
+    "CONTACTS",
     "DEFAULT_MARGIN_CELLS",
     "DEFAULT_MAX_CELLS",
     "DEFAULT_RESOLUTION",
     "DEFAULT_SMOOTHING",
     "DEFAULT_STANDOFF_WEIGHT",
-    "EARTH_RADIUS_M",
-    "LocalProjection",
+    "Projection",
     "PlanResult",
     "Zones",
-    "add_cli",
     "build_plan",
     "load_zones",
     "plan",
@@ -84,8 +82,6 @@ DEFAULT_STANDOFF_WEIGHT = 20
 DEFAULT_RESOLUTION = "0.1"
 #: Largest grid :func:`build_plan` makes unless told otherwise (``nx * ny``).
 DEFAULT_MAX_CELLS = 250_000
-#: Mean Earth radius (IUGG), metres, used by :class:`LocalProjection`.
-EARTH_RADIUS_M = 6_371_008.8
 #: Largest extent, in degrees of longitude or latitude, accepted in lon/lat mode.
 MAX_LONLAT_SPAN_DEG = 1.0
 
@@ -113,7 +109,7 @@ _LENGTH = tuple(_SQRT2 if diag else 1.0 for _, _, diag, _ in _STEPS)
 # a cell's role in the planner
 _BLOCKED, _GOAL, _REACHABLE, _UNREACHABLE = 0, 1, 2, 3
 
-_CONTACTS = ("boundary", "interior")
+CONTACTS = ("boundary", "interior")
 
 
 # ---------------------------------------------------------------------------
@@ -187,34 +183,39 @@ def _float_text(v: float) -> str:
 
 
 @dataclass(frozen=True)
-class LocalProjection:
-    """Local equirectangular projection of longitude/latitude to metres about a reference point.
+class Projection:
+    """Longitude/latitude (WGS 84) to metres in the UTM zone of a reference point, by pyproj.
 
-    ``x = R * (lon - lon0) * cos(lat0)`` and ``y = R * (lat - lat0)`` with
-    angles in radians and ``R`` = :data:`EARTH_RADIUS_M`.  Over an area of a
-    few kilometres the distortion is far below a cell (the scale error grows
-    with the square of the distance from the reference).
+    ``crs`` is the zone's EPSG code (``"EPSG:32615"``: WGS 84 / UTM zone 15N),
+    chosen by :func:`vfexact.gis.frame.utm_crs_for` from ``(lon0, lat0)``.
+    Coordinates are the zone's eastings and northings, so the planned
+    scenario's ``frame`` is ``{"crs": crs, "origin": grid origin}``.  Within a
+    zone (6 degrees of longitude) the scale differs from 1 by less than 0.1 %.
     """
 
     lon0: float
     lat0: float
-    radius: float = EARTH_RADIUS_M
+    crs: str
+
+    @classmethod
+    def about(cls, lon0: float, lat0: float) -> "Projection":
+        """The projection to the UTM zone of ``(lon0, lat0)``."""
+        return cls(lon0, lat0, utm_crs_for(lon0, lat0))
 
     def to_local(self, lon: float, lat: float) -> tuple[float, float]:
-        """``(x, y)`` in metres of the point ``(lon, lat)`` in degrees."""
-        k = math.pi / 180.0
-        return (
-            self.radius * (lon - self.lon0) * k * math.cos(self.lat0 * k),
-            self.radius * (lat - self.lat0) * k,
-        )
+        """``(x, y)`` in metres (easting, northing) of the point ``(lon, lat)`` in degrees."""
+        x, y = from_lonlat(self.crs, lon, lat)
+        return float(x), float(y)
 
     def to_lonlat(self, x: float, y: float) -> tuple[float, float]:
-        """``(lon, lat)`` in degrees of the local point ``(x, y)`` in metres."""
-        k = math.pi / 180.0
-        return (
-            self.lon0 + x / (self.radius * k * math.cos(self.lat0 * k)),
-            self.lat0 + y / (self.radius * k),
-        )
+        """``(lon, lat)`` in degrees of the point ``(x, y)`` in metres."""
+        lon, lat = to_lonlat(self.crs, x, y)
+        return float(lon), float(lat)
+
+    def many_to_local(self, lons: Sequence[float], lats: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`to_local` of many points at once."""
+        x, y = from_lonlat(self.crs, np.asarray(lons, dtype=float), np.asarray(lats, dtype=float))
+        return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -235,12 +236,17 @@ class Zones(Sequence[BaseGeometry]):
     projection:
         The projection used when the file was read as longitude/latitude,
         else ``None`` (coordinates were metres already).
+    crs:
+        The coordinate reference system of :attr:`geometries`: the UTM zone
+        of :attr:`projection`, the file's ``crs`` member, or ``None`` (a
+        local frame that is nowhere in particular).
     """
 
     geometries: tuple[BaseGeometry, ...]
     names: tuple[str | None, ...]
     source: str = "<zones>"
-    projection: LocalProjection | None = None
+    projection: Projection | None = None
+    crs: str | None = None
 
     def __len__(self) -> int:
         return len(self.geometries)
@@ -321,10 +327,15 @@ def load_zones(
     By default coordinates are read as metres in a local frame (``x`` east,
     ``y`` north), the frame :func:`plan` works in.  This departs from RFC
     7946, which makes GeoJSON coordinates WGS 84 longitude/latitude; pass
-    ``lonlat=True`` for such files.  They are then projected with a
-    :class:`LocalProjection` about ``reference`` = ``(lon0, lat0)``, by
-    default the centre of the bounding box of all coordinates, which
+    ``lonlat=True`` for such files.  They are then projected by pyproj to
+    the UTM zone of ``reference`` = ``(lon0, lat0)`` (a :class:`Projection`),
+    by default the centre of the bounding box of all coordinates, which
     :attr:`Zones.projection` records (use its ``to_local`` for the goal).
+
+    A metre file may name its CRS in a top-level ``crs`` member as GeoJSON
+    of 2008 did, ``{"type": "name", "properties": {"name": "EPSG:32615"}}``
+    (any projected CRS in metres that pyproj knows); :attr:`Zones.crs` keeps
+    it and :func:`plan` writes it into the scenario's ``frame``.
 
     Every feature must be ``{"type": "Feature", "geometry": {...}}`` with a
     Polygon or MultiPolygon geometry whose rings are closed, have at least
@@ -362,6 +373,7 @@ def load_zones(
     features = doc.get("features")
     if not isinstance(features, list):
         raise _fail(source, "features", f"found {_kind(features)}, expected an array of features")
+    file_crs = _crs_member(doc, source, lonlat)
 
     raw_zones: list[tuple[str, list[list[list[tuple[float, float]]]], str | None]] = []
     for k, feat in enumerate(features):
@@ -407,16 +419,18 @@ def load_zones(
             lons, lats = [p[0] for p in pts], [p[1] for p in pts]
             reference = ((min(lons) + max(lons)) / 2.0, (min(lats) + max(lats)) / 2.0)
         lon0, lat0 = float(reference[0]), float(reference[1])
-        if not (math.isfinite(lon0) and math.isfinite(lat0) and -180 <= lon0 <= 180 and abs(lat0) <= 85):
-            raise InputError(f"the reference ({lon0}, {lat0}) must be a longitude and a latitude within 85 degrees of the equator")
+        if not (math.isfinite(lon0) and math.isfinite(lat0) and -180 <= lon0 <= 180 and -80 <= lat0 <= 84):
+            raise InputError(f"the reference ({lon0}, {lat0}) must be a longitude and a latitude between 80 S and "
+                             "84 N (the range of the UTM zones)")
         for p in pts:
             if abs(p[0] - lon0) > MAX_LONLAT_SPAN_DEG or abs(p[1] - lat0) > MAX_LONLAT_SPAN_DEG:
                 raise _fail(
                     source, None,
                     f"the position [{p[0]}, {p[1]}] is more than {MAX_LONLAT_SPAN_DEG:g} degree from the reference "
-                    f"({lon0}, {lat0}); the local projection is for areas of a few kilometres",
+                    f"({lon0}, {lat0}); a plan is for an area of a few kilometres",
                 )
-        projection = LocalProjection(lon0, lat0)
+        projection = Projection.about(lon0, lat0)
+        file_crs = projection.crs
 
     geoms: list[BaseGeometry] = []
     names: list[str | None] = []
@@ -427,7 +441,7 @@ def load_zones(
             return _fail(source, _where, message)
 
         if projection is not None:
-            polys = [[[projection.to_local(*p) for p in ring] for ring in rings] for rings in polys]
+            polys = [[_projected(projection, ring) for ring in rings] for rings in polys]
         parts = [Polygon(rings[0], rings[1:]) for rings in polys]
         for part in parts:
             _check_geometry(part, fail)
@@ -435,7 +449,39 @@ def load_zones(
         _check_geometry(g, fail)
         geoms.append(g)
         names.append(name)
-    return Zones(tuple(geoms), tuple(names), source, projection)
+    return Zones(tuple(geoms), tuple(names), source, projection, file_crs)
+
+
+def _projected(projection: Projection, ring: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    x, y = projection.many_to_local([p[0] for p in ring], [p[1] for p in ring])
+    return list(zip(x.tolist(), y.tolist()))
+
+
+def _crs_member(doc: dict, source: str, lonlat: bool) -> str | None:
+    """The file's ``crs`` member (GeoJSON 2008: ``{"type": "name", "properties": {"name": CRS}}``), checked."""
+    if "crs" not in doc:
+        return None
+    member = doc["crs"]
+    name = member.get("properties", {}).get("name") if isinstance(member, dict) else None
+    if not (isinstance(member, dict) and member.get("type") == "name" and isinstance(name, str)):
+        raise _fail(source, "crs", f'found {_kind(member)}, expected {{"type": "name", "properties": {{"name": CRS}}}}')
+    if lonlat:
+        from pyproj import CRS
+        from pyproj.exceptions import CRSError
+
+        try:
+            geographic = CRS.from_user_input(name).is_geographic
+        except CRSError:
+            geographic = False
+        if not geographic:
+            raise _fail(source, "crs", f"the file names the CRS {json.dumps(name)}, which is not longitude/latitude; "
+                                       "read it without the lon/lat option")
+        return None
+    why = check_crs(name)
+    if why is not None:
+        hint = "; if the coordinates are longitude/latitude, use the lon/lat option" if "geographic" in why else ""
+        raise _fail(source, "crs", f"{json.dumps(name)}: {why}{hint}")
+    return name
 
 
 def _check_zones(zones: Iterable[Any]) -> tuple[list[BaseGeometry], list[str]]:
@@ -528,8 +574,8 @@ def rasterize(
     d = _positive(cell_size, "cell_size")
     _check_count(nx, "nx")
     _check_count(ny, "ny")
-    if contact not in _CONTACTS:
-        raise InputError(f"contact must be one of {', '.join(_CONTACTS)}, got {contact!r}")
+    if contact not in CONTACTS:
+        raise InputError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
     x0, y0 = _exact(origin[0], "origin x"), _exact(origin[1], "origin y")
     return _raster(geoms, x0, y0, d, nx, ny, contact) >= 0
 
@@ -739,6 +785,12 @@ class PlanResult:
         The planner settings used (tuning, smoothing, resolution, margin, ...).
     projection:
         The lon/lat projection the zones came through, if any.
+    frame:
+        The scenario's frame (the zones' CRS and :attr:`origin`), or ``None``
+        when the zones' CRS is not known; also ``scenario.frame``.
+    warnings:
+        Doubts about the input worth telling the user (coordinates given
+        as metres that look like degrees).
     """
 
     scenario: Scenario
@@ -751,7 +803,12 @@ class PlanResult:
     unreachable: tuple[tuple[int, int], ...]
     zones_on_grid: int
     settings: dict[str, Any]
-    projection: LocalProjection | None = None
+    projection: Projection | None = None
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def frame(self) -> Frame | None:
+        return self.scenario.frame
 
     @property
     def nx(self) -> int:
@@ -800,11 +857,13 @@ class PlanResult:
         }
         if self.projection is not None:
             meta["projection"] = {
-                "kind": "local equirectangular",
+                "kind": "UTM (pyproj)",
+                "crs": self.projection.crs,
                 "lon0": self.projection.lon0,
                 "lat0": self.projection.lat0,
-                "radius_m": self.projection.radius,
             }
+        if self.frame is not None:
+            meta["frame"] = {"crs": self.frame.crs, "origin": [_text(v) for v in self.frame.origin]}
         return meta
 
 
@@ -862,9 +921,18 @@ def build_plan(
     outside: str | Outside = Outside.OBSTACLE,
     name: str | None = None,
     max_cells: int = DEFAULT_MAX_CELLS,
+    crs: str | None = None,
 ) -> PlanResult:
     """Plan a scenario and return it with its metadata; see :func:`plan` for the parameters."""
     geoms, labels = _check_zones(zones)
+    zones_crs = zones.crs if isinstance(zones, Zones) else None
+    if crs is not None:
+        why = check_crs(crs)
+        if why is not None:
+            raise InputError(f"crs {crs!r}: {why}")
+        if zones_crs is not None and crs != zones_crs:
+            raise InputError(f"crs {crs!r} differs from the zones' CRS {zones_crs!r}")
+        zones_crs = crs
     d = _positive(cell_size, "cell_size")
     r = _positive(turn_radius, "turn_radius")
     d_dec = _decimal_only(d, "cell_size")
@@ -875,8 +943,8 @@ def build_plan(
         raise InputError(f"resolution must divide 45 degrees (e.g. 1, 0.5, 0.1), got {_text(res)}")
     tie_v = _choice(tie, Tie, "tie")
     out_v = _choice(outside, Outside, "outside")
-    if contact not in _CONTACTS:
-        raise InputError(f"contact must be one of {', '.join(_CONTACTS)}, got {contact!r}")
+    if contact not in CONTACTS:
+        raise InputError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
     if smoothing is None:
         smoothing = 0 if poor_tuning else DEFAULT_SMOOTHING
     if isinstance(smoothing, bool) or not isinstance(smoothing, (int, np.integer)) or smoothing < 0:
@@ -998,9 +1066,11 @@ def build_plan(
 
     label = name if name is not None else ("plan (poor tuning)" if poor_tuning else "plan")
     full_name = f"{label}; grid origin x={_text(x0)} y={_text(y0)} m"
+    frame = Frame(zones_crs, (x0, y0)) if zones_crs is not None else None
     try:
         scenario = Scenario.from_rows(
-            rows, cell_size=d_dec, turn_radius=r_dec, tie=tie_v, outside=out_v, name=full_name, source="<plan>"
+            rows, cell_size=d_dec, turn_radius=r_dec, tie=tie_v, outside=out_v, name=full_name, frame=frame,
+            source="<plan>"
         )
     except ScenarioError as exc:  # pragma: no cover - every rule is checked above
         raise InputError(f"the planned scenario is not valid: {exc}") from None
@@ -1030,6 +1100,31 @@ def build_plan(
         zones_on_grid=int(len(np.unique(owner[owner >= 0]))),
         settings=settings,
         projection=zones.projection if isinstance(zones, Zones) else None,
+        warnings=_degree_doubts(geoms, (gx, gy), d, zones),
+    )
+
+
+def _degree_doubts(geoms: list[BaseGeometry], goal: tuple[Fraction, Fraction], d: Fraction, zones: Any) -> tuple[str, ...]:
+    """A warning when coordinates given as metres look like longitude/latitude in degrees.
+
+    They do when the zones were not read as lon/lat, have no CRS, every
+    coordinate (and the goal) lies in [-180, 180] x [-90, 90], and all of
+    them fit in less than one cell: a map of metres smaller than one cell is
+    no map, while a few hundred metres are a few thousandths of a degree.
+    """
+    if isinstance(zones, Zones) and (zones.projection is not None or zones.crs is not None):
+        return ()
+    pts = [shapely.get_coordinates(g) for g in geoms] + [np.array([[float(goal[0]), float(goal[1])]])]
+    xy = np.concatenate(pts)
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    in_range = bool(np.all(np.abs(xy[:, 0]) <= 180) and np.all(np.abs(xy[:, 1]) <= 90))
+    span = float(max(hi - lo))
+    if not (in_range and span < float(d) and len(geoms)):
+        return ()
+    return (
+        f"the coordinates look like longitude/latitude in degrees, not metres: the zones and the goal lie "
+        f"within [{lo[0]:.6g}, {hi[0]:.6g}] x [{lo[1]:.6g}, {hi[1]:.6g}], less than one {_text(d)} m cell; "
+        "if they are degrees, use the lon/lat option (--lonlat)",
     )
 
 
@@ -1054,6 +1149,7 @@ def plan(
     outside: str | Outside = Outside.OBSTACLE,
     name: str | None = None,
     max_cells: int = DEFAULT_MAX_CELLS,
+    crs: str | None = None,
 ) -> Scenario:
     """A scenario from no-fly zones and a goal, with a wavefront planner's headings.
 
@@ -1131,6 +1227,11 @@ def plan(
     max_cells:
         Largest grid allowed (``nx * ny``); a guard against coordinates in
         the wrong units.
+    crs:
+        The coordinate reference system of the zones' coordinates (a
+        projected CRS in metres that pyproj knows), if they are not in
+        :attr:`Zones.crs` already.  When the CRS is known, the scenario gets
+        the ``frame`` ``{"crs": crs, "origin": [x0, y0]}``.
 
     Free cells that no path connects to the goal (an enclosed courtyard)
     get headings up the clearance, away from the nearest obstacles, by the
@@ -1163,188 +1264,5 @@ def plan(
         outside=outside,
         name=name,
         max_cells=max_cells,
+        crs=crs,
     ).scenario
-
-
-# ---------------------------------------------------------------------------
-# command line
-# ---------------------------------------------------------------------------
-
-_EXIT_OK = 0
-_EXIT_BAD_INPUT = 2
-
-
-def _arg_decimal(text: str) -> str:
-    try:
-        value = Decimal(text.strip())
-    except decimal.InvalidOperation:
-        raise argparse.ArgumentTypeError(f"expected a decimal number, got {text!r}") from None
-    exponent = value.as_tuple().exponent
-    if not value.is_finite() or not isinstance(exponent, int) or abs(exponent) > 1000:
-        raise argparse.ArgumentTypeError(f"expected a finite decimal number, got {text!r}")
-    return text.strip()
-
-
-def _arg_positive_decimal(text: str) -> str:
-    text = _arg_decimal(text)
-    if Decimal(text) <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return text
-
-
-def _arg_non_negative_decimal(text: str) -> str:
-    text = _arg_decimal(text)
-    if Decimal(text) < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return text
-
-
-def add_cli(sub: Any) -> argparse.ArgumentParser:
-    """Register the ``plan`` command on an argparse subparsers object; return its parser.
-
-    ``vfexact plan --nofly ZONES.geojson --goal X Y --out SCENARIO.json``
-    plus options (see ``--help`` and ``docs/plan.md``).  The parser's
-    ``run`` default is a function ``(args, out, err) -> int`` that writes the
-    scenario and a short summary to ``out`` and returns 0, or writes one
-    error line to ``err`` and returns 2.
-    """
-    p = sub.add_parser(
-        "plan",
-        help="make a scenario from no-fly zones (GeoJSON) and a goal with a wavefront planner",
-        description=(
-            "Lay a grid over no-fly zones read from a GeoJSON FeatureCollection, make every cell that "
-            "meets a zone an obstacle, mark the goal cell, and fill the free cells with headings from "
-            "a wavefront planner (8-connected cost-to-go from the goal with a standoff from obstacles, "
-            "headings downhill). "
-            "Coordinates are metres in a local frame (x east, y north) unless --lonlat is given."
-        ),
-        epilog="Exit status: 0 when the scenario was written, 2 on bad input.",
-    )
-    p.add_argument("--nofly", required=True, metavar="ZONES.geojson",
-                   help="GeoJSON FeatureCollection of Polygon/MultiPolygon no-fly zones")
-    p.add_argument("--goal", required=True, nargs=2, type=_arg_decimal, metavar=("X", "Y"),
-                   help="goal point in metres (longitude and latitude with --lonlat)")
-    p.add_argument("--out", required=True, metavar="SCENARIO.json", help="scenario file to write")
-    p.add_argument("--cell-size", type=_arg_positive_decimal, default="10", metavar="D",
-                   help="cell size in metres (default 10)")
-    p.add_argument("--turn-radius", type=_arg_positive_decimal, default="18", metavar="R",
-                   help="minimum turning radius in metres (default 18)")
-    p.add_argument("--poor-tuning", action="store_true",
-                   help="deliberately poor tuning: plain wavefront, headings straight at the lowest-cost "
-                        "neighbour, no standoff, no smoothing")
-    p.add_argument("--smoothing", type=_non_negative_int, default=None, metavar="N",
-                   help=f"heading smoothing iterations (default {DEFAULT_SMOOTHING})")
-    p.add_argument("--standoff", type=_arg_non_negative_decimal, default=None, metavar="M",
-                   help="metres within which the step cost rises toward obstacles "
-                        "(default 2 * turn radius + cell size; 0 with --poor-tuning)")
-    p.add_argument("--standoff-weight", type=_arg_non_negative_decimal, default=str(DEFAULT_STANDOFF_WEIGHT),
-                   metavar="W", help=f"how much the step cost rises next to an obstacle (default {DEFAULT_STANDOFF_WEIGHT})")
-    p.add_argument("--resolution", type=_arg_positive_decimal, default=DEFAULT_RESOLUTION, metavar="DEG",
-                   help="heading resolution in degrees, dividing 45 (default 0.1)")
-    p.add_argument("--tie", choices=[t.value for t in Tie], default=Tie.BOTH.value,
-                   help="what a heading error of exactly 180 degrees does (default both)")
-    p.add_argument("--outside", choices=[o.value for o in Outside], default=Outside.OBSTACLE.value,
-                   help="what leaving the map means (default obstacle: the map edge is a geofence)")
-    p.add_argument("--margin", type=_arg_non_negative_decimal, default=None, metavar="M",
-                   help=f"padding around zones and goal in metres (default {DEFAULT_MARGIN_CELLS} cells)")
-    p.add_argument("--clearance", type=_arg_non_negative_decimal, default="0", metavar="M",
-                   help="grow every zone by M metres before rasterising (default 0)")
-    p.add_argument("--contact", choices=_CONTACTS, default="boundary",
-                   help="boundary (default): a cell touching a zone is an obstacle; interior: only overlap counts")
-    p.add_argument("--nx", type=_positive_int, default=None, metavar="N",
-                   help="number of columns (default: from the padded extent)")
-    p.add_argument("--ny", type=_positive_int, default=None, metavar="N",
-                   help="number of rows (default: from the padded extent)")
-    p.add_argument("--origin", nargs=2, type=_arg_decimal, default=None, metavar=("X0", "Y0"),
-                   help="south-west corner of cell (0, 0) in metres (default: from the padded extent)")
-    p.add_argument("--lonlat", action="store_true",
-                   help="read zone coordinates and --goal as longitude/latitude and project them locally")
-    p.add_argument("--name", default=None, metavar="LABEL",
-                   help="label for the scenario's name (default: the zones file's name)")
-    p.set_defaults(run=_run_plan)
-    return p
-
-
-def _run_plan(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """The ``plan`` command: exit status 0 on success, 2 (one line on ``err``) on bad input."""
-    try:
-        out.write(_plan_command(args))
-    except VfexactError as exc:
-        err.write(f"vfexact plan: error: {exc}\n")
-        return _EXIT_BAD_INPUT
-    return _EXIT_OK
-
-
-def _plan_command(args: argparse.Namespace) -> str:
-    zones = load_zones(args.nofly, lonlat=args.lonlat)
-    goal: tuple[Any, Any] = (args.goal[0], args.goal[1])
-    if args.lonlat:
-        lon, lat = float(args.goal[0]), float(args.goal[1])
-        if not (-180 <= lon <= 180 and -90 <= lat <= 90):
-            raise InputError(f"--goal {args.goal[0]} {args.goal[1]} is not a longitude and latitude in degrees")
-        if zones.projection is None:  # pragma: no cover - load_zones always sets it with lonlat
-            raise InputError("no projection for --lonlat")
-        goal = zones.projection.to_local(lon, lat)
-    label = args.name
-    if label is None:
-        stem = os.path.splitext(os.path.basename(args.nofly))[0] or "plan"
-        label = f"{stem} plan" + (" (poor tuning)" if args.poor_tuning else "")
-    res = build_plan(
-        zones,
-        goal,
-        cell_size=args.cell_size,
-        turn_radius=args.turn_radius,
-        nx=args.nx,
-        ny=args.ny,
-        origin=tuple(args.origin) if args.origin else None,
-        margin=args.margin,
-        clearance=args.clearance,
-        contact=args.contact,
-        standoff=args.standoff,
-        standoff_weight=args.standoff_weight,
-        smoothing=args.smoothing,
-        poor_tuning=args.poor_tuning,
-        resolution=args.resolution,
-        tie=args.tie,
-        outside=args.outside,
-        name=label,
-    )
-    try:
-        res.scenario.to_json(args.out)
-    except OSError as exc:
-        raise InputError(f"cannot write {args.out!r}: {exc.strerror or exc}") from None
-    back = load_scenario(args.out)
-    if back != res.scenario:  # pragma: no cover - to_json is exact
-        raise InputError(f"{args.out}: the written scenario does not read back equal")
-
-    s = res.settings
-    d = _text(res.cell_size)
-    x0, y0 = (_text(v) for v in res.origin)
-    gi, gj = res.goal_cell
-    parts = ["poor: straight at the lowest-cost neighbour" if s["tuning"] == "poor" else "default: downhill estimate"]
-    if s["standoff_m"] != "0" and s["standoff_weight"] != "0":
-        parts.append(f"standoff {s['standoff_m']} m, weight {s['standoff_weight']}")
-    else:
-        parts.append("no standoff")
-    parts.append(f"{s['smoothing']} smoothing iteration(s)" if s["smoothing"] else "no smoothing")
-    tuning = ", ".join(parts)
-    lines = [
-        f"zones:     {args.nofly}: {len(zones)} zone(s), {res.zones_on_grid} on the grid",
-        f"grid:      {res.nx} x {res.ny} cells of {d} m, cell (0, 0) at x = {x0}, y = {y0} m "
-        f"(covers [{x0}, {_text(res.origin[0] + res.nx * res.cell_size)}] x "
-        f"[{y0}, {_text(res.origin[1] + res.ny * res.cell_size)}] m)",
-        f"cells:     {res.free_cells} free, {res.obstacle_cells} obstacle, 1 goal",
-        f"goal:      cell ({gi}, {gj}), from the point ({_text(res.goal_xy[0])}, {_text(res.goal_xy[1])}) m",
-        f"tuning:    {tuning}, headings to {s['resolution_deg']} deg",
-    ]
-    if res.projection is not None:
-        lines.append(
-            f"frame:     lon/lat projected about lon {res.projection.lon0:.7f}, lat {res.projection.lat0:.7f}"
-        )
-    if res.unreachable:
-        lines.append(
-            f"warning:   {len(res.unreachable)} free cell(s) have no path to the goal; "
-            "their headings point away from obstacles"
-        )
-    lines.append(f"wrote:     {args.out}")
-    return "\n".join(lines) + "\n"

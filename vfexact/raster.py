@@ -71,19 +71,17 @@ its certified outer sets into a conservative raster on the same bins.
 
 from __future__ import annotations
 
-import argparse
 import decimal
 import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Any, Callable
 
 import numpy as np
 
-from .cli import _positive_int, render_map, run_verify
-from .errors import InputError, VfexactError
+from .errors import InputError
 from .geometry import HEADING_RANGE_DEG, Side
 from .scenario import CellKind, Outside, Scenario
 
@@ -94,7 +92,7 @@ __all__ = [
     "rasterize",
     "from_exact",
     "load_npz",
-    "add_cli",
+    "bin_counts",
 ]
 
 #: The ``format`` entry of a raster ``.npz`` file.
@@ -134,7 +132,7 @@ def _exact_positive(name: str, value: Any) -> Fraction:
     return q
 
 
-def _bin_counts(d: Fraction, ds: Any, dtheta_deg: Any) -> tuple[int, int]:
+def bin_counts(d: Fraction, ds: Any, dtheta_deg: Any) -> tuple[int, int]:
     """``(n_s, n_θ)`` for requested bin sizes, by exact arithmetic."""
     ds_q = _exact_positive("ds", ds)
     dt_q = _exact_positive("dtheta_deg", dtheta_deg)
@@ -785,7 +783,7 @@ def rasterize(
     """
     if not isinstance(scenario, Scenario):
         raise InputError(f"rasterize needs a Scenario (see vfexact.load_scenario), got {type(scenario).__name__}")
-    n_s, n_t = _bin_counts(scenario.d, ds, dtheta_deg)
+    n_s, n_t = bin_counts(scenario.d, ds, dtheta_deg)
     if isinstance(samples_per_bin, bool) or not isinstance(samples_per_bin, int) or samples_per_bin < 1:
         raise InputError(f"samples_per_bin must be a positive integer, got {samples_per_bin!r}")
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
@@ -906,7 +904,7 @@ def from_exact(verify_result, ds: float = 0.2, dtheta_deg: float = 3.6) -> Raste
         raise InputError(f"from_exact needs a vfexact.verify.VerifyResult, got {type(verify_result).__name__}")
     t0 = time.perf_counter()
     sc = verify_result.scenario
-    n_s, n_t = _bin_counts(sc.d, ds, dtheta_deg)
+    n_s, n_t = bin_counts(sc.d, ds, dtheta_deg)
     L = _Layout(sc)
     if n_s * n_t * L.nb > MAX_SAMPLES:
         raise InputError(f"{n_s * n_t * L.nb} bins exceed the limit of {MAX_SAMPLES}; choose coarser bins")
@@ -943,112 +941,3 @@ def from_exact(verify_result, ds: float = 0.2, dtheta_deg: float = 3.6) -> Raste
                 out[rows, q0:q1 + 1] = True
     stats = {"free_cells": L.nc, "directed_borders": L.nb, "seconds_total": time.perf_counter() - t0}
     return _result(sc, L, U.reshape(-1), n_s, n_t, ds, dtheta_deg, "from_exact", 0, stats)
-
-
-# ---------------------------------------------------------------------------
-# command line
-# ---------------------------------------------------------------------------
-
-
-def _positive_number(what: str):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return v
-
-    return parse
-
-
-def add_cli(sub) -> argparse.ArgumentParser:
-    """Register the ``raster`` subcommand on an argparse subparsers object; returns its parser.
-
-    ``vfexact raster SCENARIO [--ds M] [--dtheta DEG] --out FILE.npz
-    [--samples-per-bin K] [--from-exact] [--quiet]``.  The parser's default
-    ``run`` is a function ``(args, out, err) -> int``: 0 when the raster was
-    written, 2 on bad input (with one message on ``err``).
-    """
-    p = sub.add_parser(
-        "raster",
-        help="the raster baseline (the paper's Algorithm 1): rasterised unsafe sets on every border",
-        description=(
-            "Raster baseline: sample every bin of every directed border, map the samples through "
-            "their cells and propagate unsafe bins to a fixed point (the paper's Algorithm 1), "
-            "then write the bins to an .npz file (docs/raster.md). Floating point, not certified. "
-            "With --from-exact, run the exact verifier instead and write its certified outer "
-            "sets on the same bins."
-        ),
-    )
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (JSON, format version 1)")
-    p.add_argument("--ds", type=_positive_number("a position bin size in metres > 0"), default=0.2, metavar="M",
-                   help="position bin size in metres (default 0.2; n_s = ceil(d / ds) equal bins)")
-    p.add_argument("--dtheta", type=_positive_number("a heading bin size in degrees > 0"), default=3.6, metavar="DEG",
-                   help="heading bin size in degrees, at most 180 (default 3.6; n = ceil(180 / dtheta) equal bins)")
-    p.add_argument("--out", required=True, metavar="FILE.npz", help="where to write the raster (format vfexact.raster/1)")
-    p.add_argument("--samples-per-bin", type=_positive_int, default=None, metavar="K",
-                   help="sample each bin at the centres of a K x K sub-grid (default 1: the bin centre)")
-    p.add_argument("--from-exact", action="store_true",
-                   help="rasterise the exact verifier's certified outer sets instead of sampling")
-    p.add_argument("--quiet", action="store_true", help="no progress display on standard error")
-    p.set_defaults(run=_cmd_raster)
-    return p
-
-
-def _summary(path: str, sc: Scenario, res: RasterResult, out_path: str) -> str:
-    from .scenario import exact_text
-
-    free = len(sc.free_cells())
-    name = f" ({sc.name})" if sc.name else ""
-    how = ("certified outer sets of the exact verifier" if res.method == "from_exact"
-           else f"{res.samples_per_bin}x{res.samples_per_bin} sample(s) per bin")
-    lines = [
-        f"scenario:  {path}{name}: {sc.nx} x {sc.ny} cells, d = {exact_text(sc.d)} m, r = {exact_text(sc.r)} m, "
-        f"tie = {sc.tie.value}, outside = {sc.outside.value}",
-        f"bins:      {res.n_s} x {res.n_theta} per border ({float(sc.d) / res.n_s:.4g} m x {180 / res.n_theta:.4g} deg), "
-        f"{how}",
-        f"unsafe:    {len(res.unsafe_cells())} of {free} free cells raster-unsafe; "
-        f"{res.unsafe_bins()} of {res.total_bins()} bins",
-    ]
-    secs = res.stats.get("seconds_total")
-    if secs is not None:
-        lines.append(f"time:      {secs:.2f} s")
-    lines.append("")
-    lines.append("map (north at the top, row j on the left):")
-    lines.extend(render_map(sc, lambda i, j: "unsafe" if res.cell_unsafe[j, i] else "no unsafe bin"))
-    lines.append("legend: X raster-unsafe, . no unsafe bin, # obstacle, G goal")
-    lines.append("")
-    lines.append(f"raster:    {out_path}")
-    if res.method == "sample":
-        lines.append("The raster is a floating-point baseline: it can miss thin unsafe sets and over-report near them.")
-    return "\n".join(lines) + "\n"
-
-
-def _cmd_raster(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
-    """The ``raster`` subcommand: 0 on success, 2 on bad input."""
-    from .progress import progress_bar
-    from .scenario import load_scenario
-
-    try:
-        scenario = load_scenario(args.scenario)
-        _bin_counts(scenario.d, args.ds, args.dtheta)  # refuses a bad --ds / --dtheta before any work
-        out_path = Path(args.out)
-        if out_path.parent and not out_path.parent.is_dir():
-            raise InputError(f"cannot write {str(out_path)!r}: the directory {str(out_path.parent)!r} does not exist")
-        if args.from_exact:
-            if args.samples_per_bin is not None:
-                raise InputError("--samples-per-bin applies to the sampled raster, not to --from-exact")
-            vres = run_verify(scenario, None, label="raster (verify)", quiet=args.quiet, err=err)
-            res = from_exact(vres, args.ds, args.dtheta)
-        else:
-            spb = 1 if args.samples_per_bin is None else args.samples_per_bin
-            with progress_bar("raster", enabled=not args.quiet, stream=err) as update:
-                res = rasterize(scenario, args.ds, args.dtheta, progress=update, samples_per_bin=spb)
-        res.save_npz(out_path)
-    except VfexactError as exc:
-        err.write(f"vfexact raster: error: {exc}\n")
-        return 2
-    out.write(_summary(args.scenario, scenario, res, str(out_path)))
-    return 0

@@ -26,19 +26,22 @@ from fractions import Fraction
 from typing import Any, Iterator, Sequence
 
 from .errors import ScenarioError
+from .gis.frame import Frame, check_crs
 
 __all__ = [
     "CellKind",
     "Tie",
     "Outside",
     "Scenario",
+    "Frame",
     "load_scenario",
     "FORMAT_VERSION",
 ]
 
 FORMAT_VERSION = 1
 
-_TOP_KEYS = ("vfexact", "name", "cell_size", "turn_radius", "tie", "outside", "rows")
+_TOP_KEYS = ("vfexact", "name", "cell_size", "turn_radius", "tie", "outside", "frame", "rows")
+_FRAME_KEYS = ("crs", "origin")
 _REQUIRED = ("vfexact", "cell_size", "turn_radius", "rows")
 
 
@@ -100,6 +103,8 @@ def _describe(value: Any) -> str:
 # token such as 1e-100000000 would make the exact value (and its decimal text
 # in ``to_json``) astronomically large; no map needs more than a few places.
 MAX_DECIMAL_PLACES = 1000
+#: The longest ``frame.crs`` text accepted (a PROJ string or WKT of a projected CRS is far shorter).
+MAX_CRS_LENGTH = 10_000
 
 
 class _TooPrecise(Exception):
@@ -230,6 +235,10 @@ class Scenario:
         The model's tie and outside rules.
     name:
         A label for reports (may be ``None``).
+    frame:
+        Where the grid lies on the Earth (:class:`~vfexact.gis.frame.Frame`:
+        a projected CRS and the grid's south-west corner in it), or ``None``.
+        For exports and figures only: verdicts never depend on it.
     grid:
         ``grid[j][i]`` is the cell ``(i, j)``: a :class:`CellKind` for obstacles
         and goals, or the commanded heading in degrees as an exact
@@ -245,6 +254,7 @@ class Scenario:
     tie: Tie = Tie.BOTH
     outside: Outside = Outside.OBSTACLE
     name: str | None = None
+    frame: Frame | None = None
     source: str = field(default="<rows>", compare=False)
 
     # -- construction -----------------------------------------------------
@@ -258,6 +268,7 @@ class Scenario:
         tie: str | Tie = Tie.BOTH,
         outside: str | Outside = Outside.OBSTACLE,
         name: str | None = None,
+        frame: Frame | dict[str, Any] | None = None,
         source: str = "<rows>",
     ) -> "Scenario":
         """Build a scenario from in-memory data laid out as in the file.
@@ -266,8 +277,9 @@ class Scenario:
         Numbers may be ``int``, ``Fraction`` or ``decimal.Decimal``; a
         ``float`` is taken at its exact binary value (pass a ``Decimal`` or
         ``Fraction`` for decimal exactness); strings are refused as in the
-        file.  Raises :class:`ScenarioError` on any rule the file format
-        would refuse.
+        file.  ``frame`` is a :class:`~vfexact.gis.frame.Frame` or a dict
+        ``{"crs": ..., "origin": [x0, y0]}`` as in the file.  Raises
+        :class:`ScenarioError` on any rule the file format would refuse.
         """
         doc: dict[str, Any] = {
             "vfexact": FORMAT_VERSION,
@@ -279,6 +291,10 @@ class Scenario:
         }
         if name is not None:
             doc["name"] = name
+        if isinstance(frame, Frame):
+            doc["frame"] = {"crs": frame.crs, "origin": list(frame.origin)}
+        elif frame is not None:
+            doc["frame"] = frame
         return _validate(doc, source)
 
     # -- queries ----------------------------------------------------------
@@ -354,6 +370,9 @@ class Scenario:
         lines.append(f'  "turn_radius": {num(self.r, "turn_radius")},')
         lines.append(f'  "tie": "{self.tie.value}",')
         lines.append(f'  "outside": "{self.outside.value}",')
+        if self.frame is not None:
+            x0, y0 = (num(v, f"frame.origin[{k}]") for k, v in enumerate(self.frame.origin))
+            lines.append(f'  "frame": {{"crs": {json.dumps(self.frame.crs, ensure_ascii=False)}, "origin": [{x0}, {y0}]}},')
         lines.append('  "rows": [')
         rows = self.to_rows()
         for k, row in enumerate(rows):
@@ -516,6 +535,7 @@ def _validate(doc: Any, source: str) -> Scenario:
 
     tie = choice("tie", Tie, Tie.BOTH)
     outside = choice("outside", Outside, Outside.OBSTACLE)
+    frame = _frame(doc["frame"], source) if "frame" in doc else None
 
     rows = doc["rows"]
     if not isinstance(rows, list):
@@ -582,5 +602,44 @@ def _validate(doc: Any, source: str) -> Scenario:
         tie=tie,
         outside=outside,
         name=name,
+        frame=frame,
         source=source,
     )
+
+
+def _frame(value: Any, source: str) -> Frame:
+    """The ``frame`` entry: ``{"crs": CRS, "origin": [x0, y0]}``, the CRS known to pyproj, projected, in metres."""
+    if not isinstance(value, dict):
+        raise ScenarioError(source, "frame", f'found {_describe(value)}, expected an object {{"crs": ..., "origin": [x0, y0]}}')
+    unknown = [k for k in value if k not in _FRAME_KEYS]
+    if unknown:
+        raise ScenarioError(source, f"frame.{_key_where(unknown[0])}", "unknown key; the keys of frame are crs, origin")
+    for key in _FRAME_KEYS:
+        if key not in value:
+            raise ScenarioError(source, f"frame.{key}", "missing; frame needs crs and origin")
+    crs = value["crs"]
+    if not isinstance(crs, str):
+        raise ScenarioError(source, "frame.crs", f'found {_describe(crs)}, expected a string such as "EPSG:32632"')
+    shown = _describe(crs) if len(crs) <= 60 else f"a string of {len(crs)} characters"
+    if len(crs) > MAX_CRS_LENGTH:
+        raise ScenarioError(source, "frame.crs", f"found {shown}, expected at most {MAX_CRS_LENGTH} characters")
+    why = check_crs(crs)
+    if why is not None:
+        raise ScenarioError(source, "frame.crs", f"found {shown}: {why}")
+    origin = value["origin"]
+    if not isinstance(origin, list) or len(origin) != 2:
+        found = f"an array of {len(origin)}" if isinstance(origin, list) else _describe(origin)
+        raise ScenarioError(source, "frame.origin", f"found {found}, expected two finite numbers [x0, y0] (metres)")
+    xy = []
+    for k, v in enumerate(origin):
+        where = f"frame.origin[{k}]"
+        if isinstance(v, decimal.Decimal) and v.is_finite() and v.adjusted() > 400:
+            raise ScenarioError(source, where, f"found {_describe(v)}, which is outside the range vfexact can compute with")
+        try:
+            q = _exact_number(v)
+        except _TooPrecise as exc:
+            raise _too_precise(source, where, exc) from None
+        if q is None:
+            raise ScenarioError(source, where, f"found {_describe(v)}, expected a finite number (metres)")
+        xy.append(q)
+    return Frame(crs, (xy[0], xy[1]))

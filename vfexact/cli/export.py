@@ -1,0 +1,3 @@
+"""``vfexact export``: placeholder."""
+def add_cli(sub):
+    pass

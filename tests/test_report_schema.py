@@ -25,6 +25,8 @@ RUNS = {
     "corridor": ("examples/corridor.json", lambda: VerifySettings.from_tolerance(1 / 8, samples_per_cell=16)),
     "smooth": ("examples/smooth-10x10.json",
                lambda: VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=32)),
+    # the corridor placed on the Earth: a scenario with a frame
+    "framed": ("tests/data/corridor-framed.json", lambda: VerifySettings.from_tolerance(1 / 8, samples_per_cell=16)),
 }
 
 

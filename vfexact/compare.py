@@ -464,9 +464,9 @@ def _check_raster(ras, sc: Scenario) -> None:
 
 
 def _uniform(ras) -> bool:
-    from .raster import _edges
+    from .raster import border_bin_edges
 
-    se, te = _edges(ras.scenario.d, ras.n_s, ras.n_theta)
+    se, te = border_bin_edges(ras.scenario.d, ras.n_s, ras.n_theta)
     return bool(np.array_equal(se, ras.s_edges) and np.array_equal(te, ras.theta_edges))
 
 
@@ -571,9 +571,9 @@ class _Explainer:
 
     def mapper(self):
         if self._mapper is None:
-            from .raster import _Layout, _Mapper
+            from .raster import BorderLayout, BinMapper
 
-            self._mapper = _Mapper(self.sc, _Layout(self.sc), self.ras.n_s, self.ras.n_theta,
+            self._mapper = BinMapper(self.sc, BorderLayout(self.sc), self.ras.n_s, self.ras.n_theta,
                                    int(self.ras.samples_per_bin))
         return self._mapper
 

@@ -142,6 +142,9 @@ def _map_axes(fig, sc, rect=None):
         ax.set_yticks([j * d for j in range(sc.ny + 1)])
         for lab in ax.get_xticklabels():
             lab.set_rotation(90 if sc.nx > 8 else 0)
+    from .gis.draw import decorate_map
+
+    decorate_map(ax, sc)  # the frame's coordinates and the no-fly zones, when there are any
     return ax
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import InputError
 from .scenario import Scenario
-from .vecsim import BUDGET, OBSTACLE, _tables, run
+from .vecsim import BUDGET, OBSTACLE, cell_tables, run
 
 __all__ = ["MonteCarloResult", "montecarlo", "cell_samples"]
 
@@ -153,7 +153,7 @@ def montecarlo(
     _require_int("seed", seed, 0, "a non-negative integer")
     _require_int("max_steps", max_steps, 1, "a positive integer")
     t0 = time.perf_counter()
-    tb = _tables(scenario)
+    tb = cell_tables(scenario)
     cells = scenario.free_cells()
     n = samples_per_cell
     total = len(cells) * n

@@ -923,7 +923,54 @@ def build_plan(
     max_cells: int = DEFAULT_MAX_CELLS,
     crs: str | None = None,
 ) -> PlanResult:
-    """Plan a scenario and return it with its metadata; see :func:`plan` for the parameters."""
+    """Plan a scenario and return it with its metadata; see :func:`plan` for the parameters.
+
+    When the input is refused and its coordinates look like degrees read as
+    metres (see :func:`_degree_doubts`), the message says so too.
+    """
+    try:
+        return _build_plan(zones, goal_xy, cell_size=cell_size, turn_radius=turn_radius, nx=nx, ny=ny, origin=origin, margin=margin, clearance=clearance, contact=contact, standoff=standoff, standoff_weight=standoff_weight, smoothing=smoothing, poor_tuning=poor_tuning, resolution=resolution, tie=tie, outside=outside, name=name, max_cells=max_cells, crs=crs)
+    except InputError as exc:
+        doubt = _input_doubt(zones, goal_xy, cell_size)
+        if doubt is None:
+            raise
+        raise InputError(f"{exc}; {doubt}") from None
+
+
+def _input_doubt(zones: Any, goal_xy: Any, cell_size: Any) -> str | None:
+    """The degrees-read-as-metres warning of refused input, when it can be told at all."""
+    try:
+        geoms, _ = _check_zones(zones)
+        gx, gy = (_exact(v, "goal") for v in goal_xy)
+        doubts = _degree_doubts(geoms, (gx, gy), _positive(cell_size, "cell_size"), zones)
+    except (InputError, TypeError, ValueError):
+        return None
+    return doubts[0] if doubts else None
+
+
+def _build_plan(
+    zones: Iterable[BaseGeometry] | BaseGeometry,
+    goal_xy: tuple[Any, Any],
+    *,
+    cell_size: Any = 10,
+    turn_radius: Any = 18,
+    nx: int | None = None,
+    ny: int | None = None,
+    origin: tuple[Any, Any] | None = None,
+    margin: Any = None,
+    clearance: Any = 0,
+    contact: str = "boundary",
+    standoff: Any = None,
+    standoff_weight: Any = DEFAULT_STANDOFF_WEIGHT,
+    smoothing: int | None = None,
+    poor_tuning: bool = False,
+    resolution: Any = DEFAULT_RESOLUTION,
+    tie: str | Tie = Tie.BOTH,
+    outside: str | Outside = Outside.OBSTACLE,
+    name: str | None = None,
+    max_cells: int = DEFAULT_MAX_CELLS,
+    crs: str | None = None,
+) -> PlanResult:
     geoms, labels = _check_zones(zones)
     zones_crs = zones.crs if isinstance(zones, Zones) else None
     if crs is not None:
@@ -1108,22 +1155,22 @@ def _degree_doubts(geoms: list[BaseGeometry], goal: tuple[Fraction, Fraction], d
     """A warning when coordinates given as metres look like longitude/latitude in degrees.
 
     They do when the zones were not read as lon/lat, have no CRS, every
-    coordinate (and the goal) lies in [-180, 180] x [-90, 90], and all of
-    them fit in less than one cell: a map of metres smaller than one cell is
-    no map, while a few hundred metres are a few thousandths of a degree.
+    zone coordinate lies in [-180, 180] x [-90, 90], and all zones together
+    fit within less than one cell: a set of metre footprints smaller than one
+    cell is no map, while a few hundred metres are a few thousandths of a
+    degree.  (The goal is not looked at: it may be given in other units by
+    mistake too.)
     """
-    if isinstance(zones, Zones) and (zones.projection is not None or zones.crs is not None):
+    if not geoms or (isinstance(zones, Zones) and (zones.projection is not None or zones.crs is not None)):
         return ()
-    pts = [shapely.get_coordinates(g) for g in geoms] + [np.array([[float(goal[0]), float(goal[1])]])]
-    xy = np.concatenate(pts)
+    xy = np.concatenate([shapely.get_coordinates(g) for g in geoms])
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     in_range = bool(np.all(np.abs(xy[:, 0]) <= 180) and np.all(np.abs(xy[:, 1]) <= 90))
-    span = float(max(hi - lo))
-    if not (in_range and span < float(d) and len(geoms)):
+    if not (in_range and float(max(hi - lo)) < float(d)):
         return ()
     return (
-        f"the coordinates look like longitude/latitude in degrees, not metres: the zones and the goal lie "
-        f"within [{lo[0]:.6g}, {hi[0]:.6g}] x [{lo[1]:.6g}, {hi[1]:.6g}], less than one {_text(d)} m cell; "
+        f"the coordinates look like longitude/latitude in degrees, not metres: all zones lie within "
+        f"[{lo[0]:.6g}, {hi[0]:.6g}] x [{lo[1]:.6g}, {hi[1]:.6g}], less than one {_text(d)} m cell; "
         "if they are degrees, use the lon/lat option (--lonlat)",
     )
 

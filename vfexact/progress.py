@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
 from datetime import datetime, timezone
 from contextlib import contextmanager
@@ -176,7 +177,7 @@ def stage_name(stage: str) -> tuple[str, str]:
 
     ``"propagate (outer)"`` is ``("propagation, outer sets", "cells")``,
     ``"classify samples"`` ``("samples", "samples")``, ``"prove cells (round
-    2)"`` ``("proofs, round 2", "cells")``, ``"figures"`` ``("report
+    2)"`` ``("proofs, round 2", "sets")``, ``"figures"`` ``("report
     figures", "figures")``; any other stage keeps its name, without a unit.
     """
     if stage.startswith("propagate (") and stage.endswith(")"):
@@ -184,7 +185,7 @@ def stage_name(stage: str) -> tuple[str, str]:
     if stage == "classify samples":
         return "samples", "samples"
     if stage.startswith("prove cells (") and stage.endswith(")"):
-        return f"proofs, {stage[len('prove cells ('):-1]}", "cells"
+        return f"proofs, {stage[len('prove cells ('):-1]}", "sets"
     if stage == "figures":
         return "report figures", "figures"
     return stage, ""
@@ -243,6 +244,10 @@ class RunDisplay:
     interval:
         Plain lines: at most one line per stage every this many seconds,
         besides the stage's first and last state.
+    heartbeat:
+        Plain lines: when nothing was reported for this many seconds (a
+        stage that reports no counts), a line says the run is still working;
+        ``None`` for none.
     use_rich:
         Bars with rich when it can be imported.
     clock, wallclock:
@@ -262,6 +267,7 @@ class RunDisplay:
         stream: TextIO | None = None,
         delay: float | None = None,
         interval: float = 10.0,
+        heartbeat: float | None = 60.0,
         use_rich: bool = True,
         clock: Callable[[], float] = time.monotonic,
         wallclock: Callable[[], datetime] = lambda: datetime.now(timezone.utc),
@@ -282,10 +288,33 @@ class RunDisplay:
         self.clock = clock
         self.wallclock = wallclock
         self.t0 = clock()
+        self.last_event = self.t0
         self.current: _Stage | None = None
         self.shown = False
         self._rich: Any = None
         self._line_open = False
+        self._lock = threading.RLock()
+        self._last_line = self.t0
+        self._stop = threading.Event()
+        self._beat: threading.Thread | None = None
+        if self.mode == "plain" and heartbeat is not None:
+            self.heartbeat = heartbeat
+            self._beat = threading.Thread(target=self._beating, name="vfexact-progress", daemon=True)
+            self._beat.start()
+
+    def _beating(self) -> None:
+        while not self._stop.wait(min(1.0, self.heartbeat)):
+            with self._lock:
+                now = self.clock()
+                st = self.current
+                if st is None or not self.shown or now - self._last_line < self.heartbeat:
+                    continue
+                stamp = self.wallclock().strftime("%Y-%m-%dT%H:%M:%SZ")
+                self.stream.write(f"{stamp} {self.label}: still working after {st.name} "
+                                  f"({_duration(now - self.last_event)} since the last report, "
+                                  f"{_duration(now - self.t0)} in all)\n")
+                self.stream.flush()
+                self._last_line = now
 
     # -- the callbacks
     def __call__(self, stage: str, done: int, total: int) -> None:
@@ -299,12 +328,18 @@ class RunDisplay:
     def update(self, name: str, unit: str, done: int, total: int) -> None:
         if self.mode == "none":
             return
+        with self._lock:
+            self._update(name, unit, done, total)
+
+    def _update(self, name: str, unit: str, done: int, total: int) -> None:
         now = self.clock()
         st = self.current
         if st is None or st.name != name:
             if st is not None:
                 self._finish(st, now)
-            st = self.current = _Stage(name, unit, now)
+            # the stage began when the one before it last reported (its first event comes after some work)
+            st = self.current = _Stage(name, unit, self.last_event)
+        self.last_event = now
         st.done, st.total = int(done), int(total)
         if not self.shown and now - self.t0 < self.delay:
             return
@@ -328,6 +363,7 @@ class RunDisplay:
             parts.append(f"ETA {_duration(eta)}")
         self.stream.write(", ".join(parts) + "\n")
         self.stream.flush()
+        self._last_line = now
         st.printed_at = now
         st.printed = (st.done, st.total)
 
@@ -379,6 +415,14 @@ class RunDisplay:
             self._line_open = False
 
     def close(self) -> None:
+        self._stop.set()
+        if self._beat is not None:
+            self._beat.join()
+            self._beat = None
+        with self._lock:
+            self._close()
+
+    def _close(self) -> None:
         if self.current is not None:
             self._finish(self.current, self.clock())
             self.current = None

@@ -181,7 +181,7 @@ def _heading_position(theta_rad: np.ndarray, a: np.ndarray, n_t: int) -> np.ndar
 # ---------------------------------------------------------------------------
 
 
-class _Layout:
+class BorderLayout:
     """Free cells ``k`` (``scenario.free_cells()`` order), directed borders ``bid = 4 k + a``."""
 
     def __init__(self, sc: Scenario):
@@ -458,7 +458,7 @@ def load_npz(path: str | Path, scenario: Scenario) -> RasterResult:
     if sides.shape != (4,) or sides.dtype.kind != "U" or tuple(str(s) for s in sides) != SIDE_NAMES:
         raise fail(f"key 'sides' must be the strings {list(SIDE_NAMES)}, found {sides!r}")
 
-    L = _Layout(scenario)
+    L = BorderLayout(scenario)
     expected = {f"b_{i}_{j}_{s}" for (i, j) in L.cells for s in SIDE_NAMES}
     unknown = sorted(k for k in data if k not in expected and k not in _META_KEYS)
     if unknown:
@@ -492,14 +492,14 @@ def load_npz(path: str | Path, scenario: Scenario) -> RasterResult:
                         borders, cu, {"source": name})
 
 
-def _edges(d: Fraction, n_s: int, n_t: int) -> tuple[np.ndarray, np.ndarray]:
+def border_bin_edges(d: Fraction, n_s: int, n_t: int) -> tuple[np.ndarray, np.ndarray]:
     s_edges = np.array([float(Fraction(d) * k / n_s) for k in range(n_s + 1)])
     rel = np.array([float(Fraction(180 * k, n_t)) for k in range(n_t + 1)])
     theta_edges = np.asarray(_LOW_DEG, dtype=float)[:, None] + rel[None, :]
     return s_edges, theta_edges
 
 
-def _result(sc: Scenario, L: _Layout, U: np.ndarray, n_s: int, n_t: int, ds, dtheta, method: str,
+def _result(sc: Scenario, L: BorderLayout, U: np.ndarray, n_s: int, n_t: int, ds, dtheta, method: str,
             spb: int, stats: dict) -> RasterResult:
     """Assemble a result from the flat bin array ``U`` (``nb * n_s * n_t``)."""
     nbin = n_s * n_t
@@ -513,7 +513,7 @@ def _result(sc: Scenario, L: _Layout, U: np.ndarray, n_s: int, n_t: int, ds, dth
     border_any = U.reshape(L.nb, nbin).any(axis=1) if L.nb else np.zeros(0, dtype=bool)
     cu = L.cell_unsafe(border_any)
     cu.flags.writeable = False
-    s_edges, theta_edges = _edges(sc.d, n_s, n_t)
+    s_edges, theta_edges = border_bin_edges(sc.d, n_s, n_t)
     return RasterResult(sc, float(ds), float(dtheta), s_edges, theta_edges, method, spb, borders, cu, stats)
 
 
@@ -522,18 +522,18 @@ def _result(sc: Scenario, L: _Layout, U: np.ndarray, n_s: int, n_t: int, ds, dth
 # ---------------------------------------------------------------------------
 
 
-class _Mapper:
+class BinMapper:
     """Maps border samples through their cells: terminal-unsafe samples and edges to exit bins."""
 
-    def __init__(self, sc: Scenario, L: _Layout, n_s: int, n_t: int, m: int):
-        from .vecsim import _tables
+    def __init__(self, sc: Scenario, L: BorderLayout, n_s: int, n_t: int, m: int):
+        from .vecsim import cell_tables
 
         self.sc, self.L = sc, L
         self.n_s, self.n_t, self.m = n_s, n_t, m
         self.nbin = n_s * n_t
         self.d = float(sc.d)
         self.r = float(sc.r)
-        self.tb = _tables(sc)
+        self.tb = cell_tables(sc)
         self.outside_obstacle = sc.outside is Outside.OBSTACLE
         # index grid of free cells, padded by one so that neighbours off the map look up -1
         self.kgrid = np.full((sc.nx + 2, sc.ny + 2), -1, dtype=np.int64)
@@ -598,7 +598,7 @@ class _Mapper:
     # -- vectorised passage
     def map_chunk(self, ks: np.ndarray):
         """(unsafe source bins, edges (src, tgt base, fs, ft), number of samples, number redone)."""
-        from .vecsim import ACTIVE, FALLBACK, OBSTACLE, _Rows, _step
+        from .vecsim import ACTIVE, FALLBACK, OBSTACLE, Rows, step_rows
 
         src, k_rep, a_rep, lx, ly, theta, hrow = self.samples(ks)
         n = len(src)
@@ -608,13 +608,13 @@ class _Mapper:
         exact_rows = hrow == self.coincide[k_rep, a_rep]
         z = np.zeros(n)
         zi = np.zeros(n, dtype=np.int64)
-        rows = _Rows(
+        rows = Rows(
             sid=np.arange(n), ci=ci.copy(), cj=cj.copy(), lx=lx, ly=ly, ex=np.zeros(n, dtype=bool), hk=zi.copy(),
             hr=theta, steps=zi.copy(), s_ci=np.full(n, -10, dtype=np.int64), s_cj=zi.copy(), s_lx=z.copy(),
             s_ly=z.copy(), s_ex=np.zeros(n, dtype=bool), s_hk=zi.copy(), s_hr=z.copy(),
             power=np.ones(n, dtype=np.int64), lam=zi.copy(),
         )
-        rows, codes = _step(rows, self.tb, self.sc.tie, self.d, self.r, self.outside_obstacle, 1 << 40)
+        rows, codes = step_rows(rows, self.tb, self.sc.tie, self.d, self.r, self.outside_obstacle, 1 << 40)
         sid = rows.sid
         redo = exact_rows.copy()
         redo[sid[codes == FALLBACK]] = True
@@ -663,14 +663,14 @@ class _Mapper:
         ``exact[n]`` is the sample's exact heading in degrees where it must be
         decided exactly (a coincidence with the command or its opposite), else None.
         """
-        from .sim import (ESCALATE_DIGITS, Outcome, _Escalate, _exact_heading, _FloatOps, _Heading, _MpOps,
-                          _Runner, _snap_heading)
+        from .sim import (ESCALATE_DIGITS, Outcome, Escalate, exact_heading, FloatOps, Heading, MpOps,
+                          Runner, snap_heading)
 
         if self._runners is None:
             self._runners = []
-            for ops in (_FloatOps(), _MpOps(ESCALATE_DIGITS)):
+            for ops in (FloatOps(), MpOps(ESCALATE_DIGITS)):
                 with ops.context():
-                    self._runners.append((ops, _Runner(self.sc, ops, 1)))
+                    self._runners.append((ops, Runner(self.sc, ops, 1)))
         unsafe = np.zeros(len(src), dtype=bool)
         e_src, e_tgt, e_fs, e_ft = [], [], [], []
         for n in range(len(src)):
@@ -681,12 +681,12 @@ class _Mapper:
                 try:
                     with ops.context():
                         if exact[n] is not None:
-                            h = _exact_heading(ops, exact[n])
+                            h = exact_heading(ops, exact[n])
                         else:
-                            h = _snap_heading(ops, theta_c, _Heading(None, ops.mod2pi(ops.num(float(theta[n])))))
+                            h = snap_heading(ops, theta_c, Heading(None, ops.mod2pi(ops.num(float(theta[n])))))
                         succs = [nxt for _, nxt in runner.expand((i, j, ops.num(float(lx[n])), ops.num(float(ly[n])), h))]
                     break
-                except _Escalate:
+                except Escalate:
                     continue
             assert succs is not None  # the 60-digit runner never escalates
             for nxt in succs:
@@ -789,7 +789,7 @@ def rasterize(
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise InputError(f"chunk must be a positive integer, got {chunk!r}")
     t0 = time.perf_counter()
-    L = _Layout(scenario)
+    L = BorderLayout(scenario)
     m = samples_per_bin
     nbin = n_s * n_t
     per_cell = 4 * nbin * m * m
@@ -798,7 +798,7 @@ def rasterize(
             f"{per_cell * L.nc} samples ({L.nc} free cells x 4 borders x {n_s} x {n_t} bins x {m * m} per bin) "
             f"exceed the limit of {MAX_SAMPLES}; choose coarser bins"
         )
-    M = _Mapper(scenario, L, n_s, n_t, m)
+    M = BinMapper(scenario, L, n_s, n_t, m)
     U = np.zeros(L.nb * nbin, dtype=bool)
     parts = []
     n_samples = n_redone = 0
@@ -836,7 +836,7 @@ def rasterize(
     return _result(scenario, L, U, n_s, n_t, ds, dtheta_deg, "sample", m, stats)
 
 
-def _propagate(L: _Layout, U: np.ndarray, nbin: int, n_t: int, src, tgt, fs, ft) -> tuple[int, int]:
+def _propagate(L: BorderLayout, U: np.ndarray, nbin: int, n_t: int, src, tgt, fs, ft) -> tuple[int, int]:
     """Least fixed point of ``U[src] |= U[any closed bin of tgt]``, by a worklist over cells (in place)."""
     order = np.argsort(src, kind="stable")
     src, tgt, fs, ft = src[order], tgt[order], fs[order], ft[order]
@@ -905,10 +905,10 @@ def from_exact(verify_result, ds: float = 0.2, dtheta_deg: float = 3.6) -> Raste
     t0 = time.perf_counter()
     sc = verify_result.scenario
     n_s, n_t = bin_counts(sc.d, ds, dtheta_deg)
-    L = _Layout(sc)
+    L = BorderLayout(sc)
     if n_s * n_t * L.nb > MAX_SAMPLES:
         raise InputError(f"{n_s * n_t * L.nb} bins exceed the limit of {MAX_SAMPLES}; choose coarser bins")
-    s_edges, theta_edges = _edges(sc.d, n_s, n_t)
+    s_edges, theta_edges = border_bin_edges(sc.d, n_s, n_t)
     d = float(sc.d)
     s_tol = 1e-9 * d / n_s
     h_tol = 1e-9 * math.pi / n_t

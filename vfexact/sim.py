@@ -103,7 +103,7 @@ def deg_to_rad(q: Fraction | int | float) -> float:
 # ---------------------------------------------------------------------------
 
 
-class _FloatOps:
+class FloatOps:
     name = "float64"
 
     def __init__(self) -> None:
@@ -139,7 +139,7 @@ class _FloatOps:
         yield
 
 
-class _MpOps:
+class MpOps:
     def __init__(self, digits: int) -> None:
         import mpmath
 
@@ -185,10 +185,10 @@ class _MpOps:
 
 def _ops_for(digits: int | None):
     if digits is None:
-        return _FloatOps()
+        return FloatOps()
     if not isinstance(digits, int) or isinstance(digits, bool) or digits < 10:
         raise InputError(f"digits must be an integer >= 10 (or None for float64), got {digits!r}")
-    return _MpOps(digits)
+    return MpOps(digits)
 
 
 # ---------------------------------------------------------------------------
@@ -197,7 +197,7 @@ def _ops_for(digits: int | None):
 
 
 @dataclass(frozen=True)
-class _Heading:
+class Heading:
     exact: Fraction | None  # degrees in [0, 360), when exactly known
     rad: Any  # numeric radians (always set)
 
@@ -205,12 +205,12 @@ class _Heading:
         return ("x", self.exact) if self.exact is not None else ("f", self.rad)
 
 
-def _exact_heading(ops, q: Fraction) -> _Heading:
+def exact_heading(ops, q: Fraction) -> Heading:
     q = q % 360
-    return _Heading(q, ops.rad(q))
+    return Heading(q, ops.rad(q))
 
 
-def _sincos(ops, h: _Heading):
+def _sincos(ops, h: Heading):
     """(sin, cos) of a heading.
 
     Exact headings are reduced to the first octant by exact symmetries, so
@@ -259,7 +259,7 @@ class _Step:
     sigma: int  # +1 left, -1 right, 0 straight
     exit_x: Any
     exit_y: Any
-    exit_heading: _Heading
+    exit_heading: Heading
     exit_sides: tuple[Side, ...]  # 1 side, or 2 at a vertex
     exit_dir: tuple[Any, Any]  # unit velocity at exit
     exit_sigma: int  # curvature at exit (0 if the last part is straight)
@@ -279,7 +279,7 @@ def _on_lines(ops, x, y, d) -> tuple[Side, ...]:
     return tuple(out)
 
 
-def _straight(ops, d, x, y, h: _Heading):
+def _straight(ops, d, x, y, h: Heading):
     """Exit of a straight segment from local (x, y): (t, ex, ey, sides, touches, events)."""
     s, c = _sincos(ops, h)
     zero = ops.zero
@@ -314,7 +314,7 @@ def _straight(ops, d, x, y, h: _Heading):
     return best, ex, ey, all_sides, tuple(touches), tuple(events), (c, s)
 
 
-def _arc_exit(ops, d, r, x, y, h: _Heading, sigma: int):
+def _arc_exit(ops, d, r, x, y, h: Heading, sigma: int):
     """First outward crossing of each side line by the turning circle.
 
     Returns ``(alpha, sides, grazes)``: the smallest turned angle in [0, 2π)
@@ -421,7 +421,7 @@ def _chord_angle(ops, side: Side, sh, ch, sigma: int):
     return 2 * (ops.pi - u) if sigma > 0 else 2 * u
 
 
-def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amount) -> _Step:
+def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: Heading, sigma: int, amount) -> _Step:
     """Path in one cell for a given turn direction (sigma) and turn amount (radians)."""
     if sigma == 0:
         t, ex, ey, sides, touches, events, vel = _straight(ops, d, x, y, h)
@@ -465,9 +465,9 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
         if alpha == 0 and h.exact is not None:
             eh = h
         elif exact_exit is not None:
-            eh = _exact_heading(ops, exact_exit)
+            eh = exact_heading(ops, exact_exit)
         else:
-            eh = _Heading(None, ops.mod2pi(phi))
+            eh = Heading(None, ops.mod2pi(phi))
         vel = _sincos(ops, eh)[::-1] if eh.exact is not None else (ops.cos(phi), ops.sin(phi))
         return _Step(
             "L" if sigma > 0 else "R", sigma, ex, ey, eh, all_sides, vel, sigma,
@@ -478,7 +478,7 @@ def _cell_step(ops, d, r, theta_c: Fraction, x, y, h: _Heading, sigma: int, amou
         if a < amount:
             touches.append(sd)
             events.append("graze")
-    hc = _exact_heading(ops, theta_c)
+    hc = exact_heading(ops, theta_c)
     sc, cc = _sincos(ops, hc)
     wx = cx + sigma * r * sc
     wy = cy - sigma * r * cc
@@ -519,7 +519,7 @@ def _snap(ops, d, ex, ey, sides):
     return ex, ey
 
 
-def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, Any, bool]]:
+def _choices(ops, theta_c: Fraction, tie: Tie, h: Heading) -> list[tuple[int, Any, bool]]:
     """The (sigma, turn amount, is_tie) continuations of heading ``h`` under command ``theta_c``."""
     if h.exact is not None:
         e = (theta_c - h.exact) % 360
@@ -534,11 +534,11 @@ def _choices(ops, theta_c: Fraction, tie: Tie, h: _Heading) -> list[tuple[int, A
     e = ops.mod2pi(ops.rad(theta_c) - h.rad)
     if e > ops.pi:
         e -= ops.two_pi
-    # _snap_heading has turned headings at (nearly) 0 or 180 degrees of error into exact ones
+    # snap_heading has turned headings at (nearly) 0 or 180 degrees of error into exact ones
     return [(1 if e > 0 else -1, abs(e), False)]
 
 
-class _Escalate(Exception):
+class Escalate(Exception):
     """float64 met a decision it cannot make; the run is repeated in high precision."""
 
 
@@ -547,10 +547,10 @@ ESCALATE_DIGITS = 60
 
 def _escalate(ops) -> None:
     if ops.escalate_digits is not None:
-        raise _Escalate()
+        raise Escalate()
 
 
-def _snap_heading(ops, theta_c: Fraction, h: _Heading) -> _Heading:
+def snap_heading(ops, theta_c: Fraction, h: Heading) -> Heading:
     """Recognise a numeric heading that is exactly at error 0 or 180 degrees.
 
     A heading known only as a number (after a partial turn) can still be
@@ -567,10 +567,10 @@ def _snap_heading(ops, theta_c: Fraction, h: _Heading) -> _Heading:
         e -= ops.two_pi
     if abs(e) < ops.eps:
         _escalate(ops)
-        return _exact_heading(ops, theta_c)
+        return exact_heading(ops, theta_c)
     if abs(ops.pi - abs(e)) < ops.eps:
         _escalate(ops)
-        return _exact_heading(ops, theta_c + 180)
+        return exact_heading(ops, theta_c + 180)
     return h
 
 
@@ -629,8 +629,8 @@ def cell_exit(
     tie = Tie(tie)
     try:
         return _cell_exit(ops, d, r, Fraction(theta_c), tie, x, y, heading)
-    except _Escalate:
-        hi = _MpOps(ops.escalate_digits)
+    except Escalate:
+        hi = MpOps(ops.escalate_digits)
         out = _cell_exit(hi, d, r, Fraction(theta_c), tie, x, y, heading)
         return [
             CellPassage(
@@ -648,9 +648,9 @@ def _cell_exit(ops, d, r, theta_c: Fraction, tie: Tie, x, y, heading) -> list[Ce
         rn = ops.num(r if isinstance(r, float) else Fraction(r))
         xn, yn = ops.num(x), ops.num(y)
         if isinstance(heading, Fraction):
-            h = _exact_heading(ops, heading)
+            h = exact_heading(ops, heading)
         else:
-            h = _snap_heading(ops, theta_c, _Heading(None, ops.mod2pi(ops.num(heading))))
+            h = snap_heading(ops, theta_c, Heading(None, ops.mod2pi(ops.num(heading))))
         out = []
         for sigma, amount, is_tie in _choices(ops, theta_c, tie, h):
             st = _cell_step(ops, dn, rn, theta_c, xn, yn, h, sigma, amount)
@@ -795,7 +795,7 @@ class _Frame:
         self.result: Outcome | None = None
 
 
-class _Runner:
+class Runner:
     def __init__(self, scenario: Scenario, ops, max_steps: int):
         self.sc = scenario
         self.ops = ops
@@ -824,7 +824,7 @@ class _Runner:
             return ("end", Outcome.OBSTACLE, f"entered obstacle cell ({i}, {j}) {how}")
         if kind is CellKind.GOAL:
             return ("end", Outcome.GOAL, f"entered goal cell ({i}, {j}) {how}")
-        return ("state", (i, j, lx, ly, _snap_heading(self.ops, self.sc.heading(i, j), h)))
+        return ("state", (i, j, lx, ly, snap_heading(self.ops, self.sc.heading(i, j), h)))
 
     def global_xy(self, i, j, lx, ly):
         return (i * self.d + lx, j * self.d + ly)
@@ -894,7 +894,7 @@ class _Runner:
         return out
 
     # -- start --------------------------------------------------------------
-    def start(self, x, y, h: _Heading):
+    def start(self, x, y, h: Heading):
         ops, d, sc = self.ops, self.d, self.sc
         W, H = sc.nx * d, sc.ny * d
         if not (ops.zero <= x <= W and ops.zero <= y <= H):
@@ -919,7 +919,7 @@ class _Runner:
         return out
 
     # -- search -------------------------------------------------------------
-    def run(self, x, y, h: _Heading) -> SimResult:
+    def run(self, x, y, h: Heading) -> SimResult:
         root = _Frame(("root",), self.start(x, y, h))
         stack = [root]
         on_stack = {root.key}
@@ -1073,17 +1073,17 @@ def simulate(
                 q = heading_degrees(theta_deg)
             except ValueError as exc:
                 raise InputError(f"theta_deg must be an exact finite decimal number: {exc}") from None
-            h = _exact_heading(ops, q)
+            h = exact_heading(ops, q)
         else:
             tn = ops.num(theta)
             if not _finite(tn):
                 raise InputError(f"theta must be finite, got {theta!r}")
-            h = _Heading(None, ops.mod2pi(tn))
+            h = Heading(None, ops.mod2pi(tn))
         if not (_finite(xn) and _finite(yn)):
             raise InputError(f"start position must be finite, got ({x!r}, {y!r})")
         try:
-            return _Runner(scenario, ops, max_steps).run(xn, yn, h)
-        except _Escalate:
+            return Runner(scenario, ops, max_steps).run(xn, yn, h)
+        except Escalate:
             pass
     # float64 met a decision it cannot make (an error of nearly 0 or 180 degrees,
     # a turn ending nearly on a border): the whole run is repeated in high precision

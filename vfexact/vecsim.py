@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .scenario import CellKind, Outside, Scenario, Tie
-from .sim import Outcome, _FloatOps, deg_to_rad, exact_sincos, simulate
+from .sim import Outcome, FloatOps, deg_to_rad, exact_sincos, simulate
 
 __all__ = ["run", "CODES"]
 
@@ -37,7 +37,7 @@ _CODE_OF = {v: k for k, v in CODES.items()}
 _K_FREE, _K_OBST, _K_GOAL, _K_OUT = 0, 1, 2, 3
 TWO_PI = 2.0 * math.pi
 PI = math.pi
-_EPS = _FloatOps().eps  # the reference simulator's "too close to call" threshold
+_EPS = FloatOps().eps  # the reference simulator's "too close to call" threshold
 
 
 def _mod2pi(x: np.ndarray) -> np.ndarray:
@@ -48,7 +48,7 @@ def _mod2pi(x: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class _Tables:
+class Tables:
     kind: np.ndarray  # (nx+2, ny+2) padded kinds
     cmd: np.ndarray  # (nx+2, ny+2) command index (-1 where not free)
     cmd_rad: np.ndarray  # (K,)
@@ -60,7 +60,7 @@ class _Tables:
     refl_h: np.ndarray  # (K,) index of -heading
 
 
-def _tables(sc: Scenario) -> _Tables:
+def cell_tables(sc: Scenario) -> Tables:
     # The exact headings a trajectory can carry: the commands (after a completed
     # turn) and their reflections in the grid lines (a chord back through the
     # entry side reflects an exact heading exactly): theta, -theta, 180 -/+ theta.
@@ -80,7 +80,7 @@ def _tables(sc: Scenario) -> _Tables:
         else:
             kind[i + 1, j + 1] = _K_GOAL
     cmd_rad = np.array([deg_to_rad(q) for q in cmds])
-    fops = _FloatOps()
+    fops = FloatOps()
     trig = [exact_sincos(fops, q) for q in cmds]
     cmd_sin = np.array([t[0] for t in trig])
     cmd_cos = np.array([t[1] for t in trig])
@@ -94,10 +94,10 @@ def _tables(sc: Scenario) -> _Tables:
     cmd_int = np.array([int(q * den) for q in cmds], dtype=np.int64)
     refl_v = np.array([index[(180 - q) % 360] for q in cmds], dtype=np.int64)  # in a vertical line
     refl_h = np.array([index[(-q) % 360] for q in cmds], dtype=np.int64)  # in a horizontal line
-    return _Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
+    return Tables(kind, cmd, cmd_rad, cmd_sin, cmd_cos, cmd_int, den, refl_v, refl_h)
 
 
-class _Rows:
+class Rows:
     """Struct of arrays for the active trajectories."""
 
     FIELDS = ("sid", "ci", "cj", "lx", "ly", "ex", "hk", "hr", "steps",
@@ -107,12 +107,12 @@ class _Rows:
         for f in self.FIELDS:
             setattr(self, f, arrays[f])
 
-    def take(self, idx) -> "_Rows":
-        return _Rows(**{f: getattr(self, f)[idx] for f in self.FIELDS})
+    def take(self, idx) -> "Rows":
+        return Rows(**{f: getattr(self, f)[idx] for f in self.FIELDS})
 
     @staticmethod
-    def concat(parts: list["_Rows"]) -> "_Rows":
-        return _Rows(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in _Rows.FIELDS})
+    def concat(parts: list["Rows"]) -> "Rows":
+        return Rows(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in Rows.FIELDS})
 
     def __len__(self) -> int:
         return len(self.sid)
@@ -199,7 +199,7 @@ _OUT_DI = np.array([-1, 1, 0, 0])
 _OUT_DJ = np.array([0, 0, -1, 1])
 
 
-def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obstacle: bool, max_steps: int):
+def step_rows(rows: Rows, tb: Tables, sc_tie: Tie, d: float, r: float, outside_obstacle: bool, max_steps: int):
     """Advance every row by one cell passage.  Returns (rows, codes)."""
     n = len(rows)
     cidx = tb.cmd[rows.ci + 1, rows.cj + 1]
@@ -238,7 +238,7 @@ def _step(rows: _Rows, tb: _Tables, sc_tie: Tie, d: float, r: float, outside_obs
             sigma[tie] = -1
         elif sc_tie is Tie.BOTH:
             tidx = np.nonzero(tie)[0]
-            rows = _Rows.concat([rows, rows.take(tidx)])
+            rows = Rows.concat([rows, rows.take(tidx)])
             cidx = np.concatenate([cidx, cidx[tidx]])
             sigma = np.concatenate([sigma, np.full(len(tidx), -1, dtype=np.int8)])
             amount = np.concatenate([amount, amount[tidx]])
@@ -374,7 +374,7 @@ def run(
     *,
     max_steps: int = 10_000,
     max_branches: int = 64,
-    tables: _Tables | None = None,
+    tables: Tables | None = None,
 ) -> np.ndarray:
     """Outcome code for each start ``(x, y, θ)`` (global metres, radians) in cell ``(i, j)``.
 
@@ -384,7 +384,7 @@ def run(
     exceed ``max_branches`` is ``BUDGET``.  Starts that meet a measure-zero
     event are re-run with the reference simulator :func:`vfexact.sim.simulate`.
     """
-    tb = tables if tables is not None else _tables(scenario)
+    tb = tables if tables is not None else cell_tables(scenario)
     d = float(scenario.d)
     r = float(scenario.r)
     n0 = len(x)
@@ -400,7 +400,7 @@ def run(
     live = np.nonzero(~bad_start)[0]
     z = np.zeros(len(live))
     zi = np.zeros(len(live), dtype=np.int64)
-    rows = _Rows(
+    rows = Rows(
         sid=live, ci=cells_i[live].astype(np.int64), cj=cells_j[live].astype(np.int64),
         lx=lx[live], ly=ly[live], ex=np.zeros(len(live), dtype=bool), hk=zi.copy(), hr=hr[live],
         steps=zi.copy(), s_ci=np.full(len(live), -10, dtype=np.int64), s_cj=zi.copy(), s_lx=z.copy(),
@@ -412,7 +412,7 @@ def run(
     rank = _RANK
     while len(rows):
         n_before = len(rows)
-        rows, codes = _step(rows, tb, scenario.tie, d, r, outside_obstacle, max_steps)
+        rows, codes = step_rows(rows, tb, scenario.tie, d, r, outside_obstacle, max_steps)
         if len(rows) > n_before:  # tie copies
             np.add.at(branches, rows.sid[n_before:], 1)
         done = codes != ACTIVE

@@ -7,6 +7,8 @@ import math
 from pathlib import Path
 from typing import Any, TextIO
 
+from ..errors import InputError
+from ..gis.draw import map_layers, zones_in_frame
 from ..scenario import Scenario, load_scenario
 from .args import (
     EXIT_FOUND,
@@ -60,6 +62,11 @@ def add_cli(sub) -> argparse.ArgumentParser:
     ver.add_argument("--workers", type=positive_int, default=None, metavar="N",
                      help="processes for the propagation and the samples (default: $VFEXACT_WORKERS, else "
                           "every usable CPU on maps of 150 free cells or more); the report does not depend on it")
+    ver.add_argument("--zones", default=None, metavar="ZONES.geojson",
+                     help="draw these no-fly zones (GeoJSON polygons in the frame's CRS, or the CRS its crs member "
+                          "names) on the map figures; needs a scenario with a frame")
+    ver.add_argument("--zones-lonlat", action="store_true",
+                     help="the --zones file is in WGS 84 longitude/latitude")
     add_progress_options(ver)
     ver.set_defaults(run=run)
     return ver
@@ -108,12 +115,28 @@ def _text(path: str, scenario: Scenario, res: Any, report: str, html: str | None
     return "\n".join(lines) + "\n"
 
 
+def _zones(args: argparse.Namespace, scenario: Scenario) -> list | None:
+    """The ``--zones`` polygons in the frame's CRS (None without the option)."""
+    if args.zones is None:
+        if args.zones_lonlat:
+            raise InputError("--zones-lonlat needs --zones FILE")
+        return None
+    if scenario.frame is None:
+        raise InputError("--zones needs a scenario with a frame (where the grid lies, docs/gis.md); "
+                         f"{args.scenario} has none")
+    from ..plan import load_zones
+
+    zones = load_zones(args.zones, lonlat=args.zones_lonlat)
+    return zones_in_frame(list(zones), zones.crs, scenario.frame.crs)
+
+
 @reports_errors("verify")
 def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     scenario = load_scenario(args.scenario)
     kw: dict[str, Any] = {"seed": args.seed}
     if args.samples is not None:
         kw["samples_per_cell"] = args.samples
+    zones = _zones(args, scenario)
     outdir = make_dir(args.out)
     html, mc = None, None
     with progress_display(args, "verify", err) as display:
@@ -128,8 +151,9 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
 
                 mc = montecarlo(scenario, samples_per_cell=args.mc_samples, seed=args.mc_seed,
                                 progress=display.stage("Monte Carlo", "samples"))
-            html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
-                                    progress=display))
+            with map_layers(zones):
+                html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
+                                        progress=display))
     out.write(_text(args.scenario, scenario, res, str(report), html, mc))
     if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
         return EXIT_FOUND

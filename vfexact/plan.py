@@ -16,8 +16,11 @@ Zones and the goal are in one local metric frame: ``x`` east, ``y`` north, in
 metres.  The scenario's cell ``(i, j)`` is the closed square
 ``[i*d, (i+1)*d] x [j*d, (j+1)*d]`` (MODEL.md); in the zones' frame it is
 ``[x0 + i*d, x0 + (i+1)*d] x [y0 + j*d, y0 + (j+1)*d]``, ``(x0, y0)`` the
-grid origin.  The origin is recorded in the scenario's ``name`` (the only
-free-text field of the file format) and in :attr:`PlanResult.origin`.
+grid origin.  The origin is recorded in the scenario's ``name`` and in
+:attr:`PlanResult.origin`; when the zones' coordinate reference system is
+known (lon/lat input projected to UTM, a ``crs`` member of the zones file, or
+the ``crs`` argument) the scenario's ``frame`` holds it with the origin
+(``docs/gis.md``).
 
 Policy
 ------

@@ -204,7 +204,8 @@ def add_progress_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--progress", nargs="?", const="plain", default="auto", choices=MODES, metavar="MODE",
                    help="progress on standard error: auto (default: bars on a terminal, plain timestamped lines "
                         "otherwise, nothing for runs under 2 s), plain (timestamped lines, for logs; the "
-                        "default of a bare --progress), bar, none")
+                        "default of a bare --progress), bar, none. Write --progress=MODE, or a bare --progress "
+                        "after the positional arguments")
     p.add_argument("--quiet", action="store_true", help="no progress display (the same as --progress none)")
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from vfexact.montecarlo import cell_samples, montecarlo
 from vfexact.scenario import loads_scenario
 from vfexact.sim import simulate
-from vfexact.vecsim import CODES, build_tables, run
+from vfexact.vecsim import CODES, cell_tables, run
 
 # 30 decimal places; 210.000...0 + 180 meets 30 exactly (a tie from a completed turn)
 TEXT = ('{"vfexact":1,"name":"dec30","cell_size":10,"turn_radius":4,"tie":"both","outside":"exit","rows":'
@@ -19,7 +19,7 @@ TEXT = ('{"vfexact":1,"name":"dec30","cell_size":10,"turn_radius":4,"tie":"both"
 
 def test_many_decimals_use_python_integers_and_agree_with_the_simulator():
     sc = loads_scenario(TEXT)
-    tb = build_tables(sc)
+    tb = cell_tables(sc)
     assert tb.exact_arithmetic == "python-int"
     n = 120
     cells = sc.free_cells()
@@ -36,4 +36,4 @@ def test_many_decimals_use_python_integers_and_agree_with_the_simulator():
 def test_few_decimals_keep_64_bit_integers():
     sc = loads_scenario(TEXT.replace("000000000000000000000000000001", "5").replace(
         "123456789012345678901234567891", "25"))
-    assert build_tables(sc).exact_arithmetic == "int64"
+    assert cell_tables(sc).exact_arithmetic == "int64"

@@ -186,6 +186,10 @@ def map_axes(ax, sc):
     right.set_ylabel("y (m)", labelpad=2)
     for a in (top, right):
         a.tick_params(labelsize=7, colors="#555555")
+    from .gis.draw import decorate_map
+
+    # the frame's coordinates on the metre axes and the no-fly zones, when there are any
+    decorate_map(ax, sc, x_axis=top, y_axis=right)
     return ax
 
 

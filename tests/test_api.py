@@ -56,9 +56,12 @@ def corridor() -> VerifyResult:
 
 
 def test_the_verifier_is_exported_from_the_package():
-    import vfexact.verify as _  # noqa: F401  (the submodule still imports)
+    import importlib
 
-    assert callable(vfexact.verify) and vfexact.verify is verify
+    module = importlib.import_module("vfexact.verify")
+    assert callable(vfexact.verify) and vfexact.verify is verify is module.verify
+    # the package attribute is the function; the module stays importable by name (see docs/api.md)
+    assert sys.modules["vfexact.verify"] is module
     for name in ("verify", "VerifySettings", "VerifyResult", "Witness", "BorderTube", "Verdict", "UnsafeFraction",
                  "CellReport"):
         assert name in vfexact.__all__ and hasattr(vfexact, name)

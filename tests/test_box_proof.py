@@ -8,16 +8,18 @@ every configuration the faster ones call unsafe or cannot decide).
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
 import pytest
 
 from vfexact import Outcome, load_scenario, simulate
-from vfexact import verify as V
 from vfexact.fields import adversarial, random_scenario, smooth
 from vfexact.geometry import HEADING_RANGE_DEG
 from vfexact.vecsim import BUDGET, OBSTACLE, run
+
+V = importlib.import_module("vfexact.verify")  # the module (vfexact.verify is the function)
 
 BOX_REASON = "proved safe by following it as a set"
 

@@ -188,6 +188,8 @@ def stage_name(stage: str) -> tuple[str, str]:
         return f"proofs, {stage[len('prove cells ('):-1]}", "sets"
     if stage == "figures":
         return "report figures", "figures"
+    if stage == "witnesses":
+        return "witnesses", "cells"
     return stage, ""
 
 

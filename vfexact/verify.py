@@ -3154,7 +3154,15 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     codes = _classify_parallel(P, F, pts, st.max_crossings, n_workers)
     if progress:
         progress("classify samples", len(pts), len(pts))
-    # witness candidates
+    # witness candidates; progress counts the cells that may be unsafe and those with a witness so far
+    n_maybe = int(maybe.sum())
+
+    def prog_witnesses():
+        if progress:
+            progress("witnesses", len(witnesses), n_maybe)
+
+    witnesses: dict[int, Witness] = {}
+    prog_witnesses()
     wc_rows, wc_cell = [], []
     for k in np.nonzero(maybe)[0]:
         i, j = T.cells[k]
@@ -3166,7 +3174,6 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     wcodes = _classify_parallel(P, F, wpts, st.max_crossings, n_workers)
     # witnesses: certified candidates, confirmed by the 50-digit simulator
     n_confirm_fail = 0
-    witnesses: dict[int, Witness] = {}
     unconfirmed: dict[int, Witness] = {}
 
     def confirm_first(jobs, limit=4):
@@ -3188,6 +3195,7 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
                 w = Witness((i, j), float(x), float(y), float(th), traj, traj.outcome is Outcome.OBSTACLE, exact, on_border)
                 if w.confirmed:
                     witnesses[k] = w
+                    prog_witnesses()
                 else:
                     n_confirm_fail += 1
                     unconfirmed.setdefault(k, w)

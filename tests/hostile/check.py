@@ -20,9 +20,10 @@ project's loader from its JSON text, runs ``vfexact.verify.verify`` and
   runs in one process, so on an idle machine that is its wall time; CPU time
   keeps the budget meaningful on a shared one) or a process over
   :data:`MAX_MB` of resident memory is a **budget** failure;
-* a contradiction where the simulator is provably wrong (its start lies, in
-  exact arithmetic, in no cell it claims to touch) is reported as a
-  **simulator** failure instead: the reference must be fixed.
+* a contradiction where the simulator is provably wrong (in exact arithmetic
+  the start lies in no cell it claims to touch, or not in the cell it starts
+  it in), and a start in the map that the float64 simulator refuses, are
+  reported as **simulator** failures instead: the reference must be fixed.
 
 :func:`check_map_isolated` runs :func:`check_map` in a fresh Python process
 (``python -m hostile.check --child SEED N``), which enforces the budgets with
@@ -135,6 +136,16 @@ def _simulator_misplaced(sc, x: float, y: float, reason: str) -> str | None:
     """Why the simulator's "the start point touches ..." is wrong, if it is (decided on exact fractions)."""
     from vfexact.scenario import CellKind, Outside
 
+    import re
+
+    named = re.search(r"cell \((-?\d+), (-?\d+)\)", reason)
+    if "at the start" in reason and named:  # "entered ... cell (i, j) at the start": is the start in (i, j)?
+        claimed = (int(named.group(1)), int(named.group(2)))
+        d = sc.d
+        fx, fy = Fraction(x), Fraction(y)
+        if claimed[0] * d <= fx <= (claimed[0] + 1) * d and claimed[1] * d <= fy <= (claimed[1] + 1) * d:
+            return None
+        return f"exactly, the start does not lie in cell {claimed}, which the simulator starts it in"
     if not reason.startswith("the start point touches"):
         return None
     d = sc.d
@@ -179,7 +190,7 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
 
     ``on_verified()``, if given, is called when verify and classify are done (the watchdog's cue).
     """
-    from vfexact import Outcome, simulate
+    from vfexact import InputError, Outcome, simulate
     from vfexact.scenario import loads_scenario
     from vfexact.verify import VerifySettings, verify
     import numpy as np
@@ -223,7 +234,14 @@ def check_map(seed: int, n_starts: int, on_verified=None) -> MapReport:
         _bump(rep.cell_status, v)
 
     def sim(s: Start, digits=None):
-        return simulate(sc, s.x, s.y, s.theta, digits=digits, max_steps=SIM_STEPS)
+        try:
+            return simulate(sc, s.x, s.y, s.theta, digits=digits, max_steps=SIM_STEPS)
+        except InputError as exc:  # the start lies in its closed free cell exactly (generate_starts)
+            if digits is None:
+                problem("simulator", f"the float64 simulator refused a start in the map: {exc}",
+                        start=(s.x, s.y, s.theta), start_kind=s.kind)
+                return simulate(sc, s.x, s.y, s.theta, digits=50, max_steps=SIM_STEPS)
+            raise
 
     for s, v in zip(starts, verdicts):
         v = str(v)

@@ -816,6 +816,22 @@ def test_start_a_hair_below_a_grid_line_is_in_the_cell_below_it():
     assert res.outcome is Outcome.LOOP
 
 
+def test_a_start_float64_cannot_place_is_placed_in_high_precision():
+    # d = 8.7: float64's map width 7 * 8.7 = 60.89999999999999 is below the float 60.9, which lies in
+    # the map (60.9 as a float is 60.8999999999999985...)
+    wide = Scenario.from_rows([[0] * 7], cell_size=Fraction("8.7"), turn_radius=3, outside="exit")
+    res = simulate(wide, 60.9, 5.0, 3.0)
+    assert res.outcome is Outcome.EXIT and "mpmath" in res.precision
+    with pytest.raises(InputError, match="outside the map"):
+        simulate(wide, 60.91, 5.0, 3.0)
+    # d = 0.3: the float 0.3 is float64's line x = d, but exactly it lies west of it, in the free cell,
+    # not touching the obstacle east of it; the start on the south map edge leaves the map at once
+    edge = Scenario.from_rows([[Fraction("274.5"), "#"]], cell_size=Fraction("0.3"), turn_radius=Fraction("2.844"),
+                              tie="right", outside="exit")
+    res = simulate(edge, 0.3, 0.0, 4.790928796724434)
+    assert res.outcome is Outcome.EXIT and "mpmath" in res.precision
+
+
 def test_start_on_vertex_moves_into_cell():
     # 2x2: NW 180, NE 90 / SW 0, SE 270; start at the centre vertex (10, 10).
     rows = [[180, 90], [0, 270]]

@@ -888,11 +888,19 @@ class Runner:
     def start(self, x, y, h: Heading):
         ops, d, sc = self.ops, self.d, self.sc
         W, H = sc.nx * d, sc.ny * d
+        # float64 rounds d (and the map's width) when the cell size is not a binary fraction: a start
+        # on (or just across) a grid line there is decided in high precision
+        inexact_d = ops.escalate_digits is not None and Fraction(float(d)) != Fraction(sc.d)
         if not (ops.zero <= x <= W and ops.zero <= y <= H):
-            raise InputError(f"start position ({x}, {y}) is outside the map [0, {W}] x [0, {H}]")
+            if inexact_d:
+                _escalate(ops)
+            raise InputError(f"start position ({float(x)}, {float(y)}) is outside the map "
+                             f"[0, {float(W)}] x [0, {float(H)}]")
         s, c = _sincos(ops, h)
         cols, col_line = _start_axis(ops, x, d, c, sc.nx)
         rows, row_line = _start_axis(ops, y, d, s, sc.ny)
+        if inexact_d and (col_line is not None or row_line is not None):
+            _escalate(ops)
         # the closed cells that contain the start point are all touched
         touch_cols = [col_line - 1, col_line] if col_line is not None else cols
         touch_rows = [row_line - 1, row_line] if row_line is not None else rows

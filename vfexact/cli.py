@@ -207,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "every usable CPU on maps of 150 free cells or more); the report does not depend on it")
     ver.add_argument("--quiet", action="store_true", help="no progress display on standard error")
     ver.set_defaults(run=_cmd_verify)
+    _add_check_parser(sub)
 
     from . import compare, mccompare, plan, raster
 
@@ -474,6 +475,9 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     res = run_verify(scenario, args.tol, label="verify", quiet=args.quiet, err=err, workers=args.workers, **kw)
     report = outdir / "report.json"
     res.to_json(report, scenario_path=args.scenario)
+    from .certify import write as write_certificate
+
+    cert = write_certificate(res, outdir / "certificate.json")
     html, mc = None, None
     if not args.no_html:
         from .report import write_report
@@ -487,9 +491,35 @@ def _cmd_verify(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
             html = str(write_report(res, outdir, scenario_path=args.scenario, montecarlo=mc, json_path=report,
                                     progress=lambda stage, done, total: update(done, total)))
     out.write(_verify_text(args.scenario, scenario, res, str(report), html, mc))
+    out.write(f"certificate: {outdir / 'certificate.json'} ({cert['cover_parts']} cover parts; "
+              f"{cert['safe_claims_withheld']} safe claims withheld as undecided)\n")
     if args.fail_on_unsafe and (res.unsafe_cells() or res.undecided_cells()):
         return 1
     return EXIT_OK
+
+
+# ---------------------------------------------------------------------------
+# check (self-contained: the parser and the command)
+# ---------------------------------------------------------------------------
+
+
+def _add_check_parser(sub) -> None:
+    chk = sub.add_parser(
+        "check",
+        help="re-check a certificate written by verify, independently of the verifier",
+        description="Re-check every claim of DIR/certificate.json (docs/certificate.md) with the independent "
+                    "checker: exit 0 when every claim is confirmed, 1 when one is rejected, 2 on bad input.",
+    )
+    chk.add_argument("certificate", metavar="CERTIFICATE", help="certificate.json written by vfexact verify --out")
+    chk.add_argument("--scenario", metavar="FILE", default=None,
+                     help="refuse the certificate unless it is for this scenario")
+    chk.set_defaults(run=_cmd_check)
+
+
+def _cmd_check(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
+    from .check import check
+
+    return check(args.certificate, args.scenario, out=out, err=err)
 
 
 # ---------------------------------------------------------------------------

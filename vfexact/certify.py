@@ -20,6 +20,28 @@ from .check.cover import Cover, check_box
 from .check.flight import BASE
 from .check.step import OPPOSITE, STEP
 
+#: crossings the producer may compute (closure and self-check) before it gives up and withholds every safe claim
+#: it has not closed; the certificate stays deterministic (a count, not a time)
+WORK_BUDGET = 4000
+
+
+class _OverBudget(Exception):
+    pass
+
+
+def _budgeted(m, budget: int):
+    """Wrap ``m.cross`` so that it raises :class:`_OverBudget` after ``budget`` calls."""
+    inner = m.cross
+    count = [0]
+
+    def cross(*a, **kw):
+        count[0] += 1
+        if count[0] > budget:
+            raise _OverBudget
+        return inner(*a, **kw)
+
+    m.cross = cross
+
 
 
 def _cells(res) -> list[tuple[int, int]]:
@@ -110,23 +132,7 @@ def _close(m, pool, seeds: list[tuple]) -> list[tuple]:
     return list(chosen)
 
 
-def build(res, progress=None) -> dict:
-    """The certificate of verification result ``res`` (a :class:`vfexact.verify.VerifyResult`) as a dict."""
-    text = res.scenario.to_json()
-    m = parse_scenario(text)
-    pool = _pool(res)
-    safe = set(res.safe_cells())
-    withheld: dict[tuple, str] = {}
-    seeds = []
-    for (i, j) in sorted(safe):
-        mine = []
-        for b, base in _roots(m, i, j):
-            full = (Fraction(0), m.d, Fraction(base), Fraction(base + 180))
-            pool.setdefault(b, [])
-            if full not in pool[b]:
-                pool[b].append(full)
-            mine.append((b, *full))
-        seeds.extend(mine)
+def _closed_cover(m, pool, seeds):
     boxes = _close(m, pool, seeds)
     cover = Cover(boxes)
     # check every part; a part that does not close is dropped, and every part whose image used it is checked
@@ -146,7 +152,34 @@ def build(res, progress=None) -> dict:
         else:
             for n in used:
                 users.setdefault(n, set()).add(k)
+    return boxes, bad, cover
+
+
+def build(res, budget: int = WORK_BUDGET) -> dict:
+    """The certificate of verification result ``res`` (a :class:`vfexact.verify.VerifyResult`) as a dict."""
+    text = res.scenario.to_json()
+    m = parse_scenario(text)
+    pool = _pool(res)
+    safe = set(res.safe_cells())
+    withheld: dict[tuple, str] = {}
+    seeds = []
     for (i, j) in sorted(safe):
+        mine = []
+        for b, base in _roots(m, i, j):
+            full = (Fraction(0), m.d, Fraction(base), Fraction(base + 180))
+            pool.setdefault(b, [])
+            if full not in pool[b]:
+                pool[b].append(full)
+            mine.append((b, *full))
+        seeds.extend(mine)
+    _budgeted(m, budget)
+    try:
+        boxes, bad, cover = _closed_cover(m, pool, seeds)
+    except _OverBudget:
+        boxes, bad, cover = [], {}, Cover([])
+        for ij in safe:
+            withheld[ij] = f"the producer's work budget ({budget} crossings) ran out before the cover closed"
+    for (i, j) in sorted(safe - set(withheld)):
         for b, base in _roots(m, i, j):
             if cover.covered(b, Fraction(0), m.d, Fraction(base), Fraction(base + 180)) is None:
                 full = cover.boxes.index((b, Fraction(0), m.d, Fraction(base), Fraction(base + 180)))
@@ -154,6 +187,7 @@ def build(res, progress=None) -> dict:
                                     f"{bad.get(full, 'not covered')}")
                 break
     boxes = [bx for k, bx in enumerate(boxes) if k not in bad]
+
     claims = []
     for (i, j) in _cells(res):
         status = res.cell_status(i, j)

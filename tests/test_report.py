@@ -285,7 +285,8 @@ def test_cli_verify_writes_html_and_figures(tmp_path, capsys):
     assert main(["verify", str(CORRIDOR), "--out", str(out2), "--quiet", "--no-html"]) == 0
     text = capsys.readouterr().out
     assert "html:" not in text and "sampling:" not in text
-    assert sorted(p.name for p in out2.iterdir()) == ["report.json"]
+    # report.json and the certificate (docs/certificate.md), no page and no figures
+    assert sorted(p.name for p in out2.iterdir()) == ["certificate.json", "report.json"]
     assert (out2 / "report.json").read_bytes() == json_with_html
 
 

@@ -22,7 +22,7 @@ from .check.step import OPPOSITE, STEP
 
 #: crossings the producer may compute (closure and self-check) before it gives up and withholds every safe claim
 #: it has not closed; the certificate stays deterministic (a count, not a time)
-WORK_BUDGET = 4000
+WORK_BUDGET = 400
 
 
 class _OverBudget(Exception):
@@ -110,49 +110,118 @@ def _roots(m, i, j):
             yield b, BASE[b[2]]
 
 
-def _close(m, pool, seeds: list[tuple]) -> list[tuple]:
-    """Forward closure of the seed boxes within the pool (on demand: pool boxes an image meets are added)."""
-    chosen: dict[tuple, None] = {}
-    todo = []
-    for bx in seeds:
-        if bx not in chosen:
-            chosen[bx] = None
-            todo.append(bx)
-    while todo:
-        border, s0, s1, h0, h1 = todo.pop()
-        for o in m.cross(border, s0, s1, h0, h1):
-            if o.bad or o.target is None:
+#: the producer checks a part with at most this many bisections, and takes new parts from the pool only for
+#: the images of the finest pieces; the checker allows more bisections, so what passes here passes there
+PRODUCER_DEPTH = 10
+#: ... and pulls new parts from the pool only for pieces no larger than this fraction of d and of 180 degrees
+PULL_SIZE = Fraction(1, 16)
+#: a part that does not close is replaced in the pool by its quarters (halves for segments), down to this
+#: fraction of d and of 180 degrees
+MIN_PART = Fraction(1, 128)
+
+
+def _split(box, d):
+    s0, s1, h0, h1 = box
+    sm, hm = (s0 + s1) / 2, (h0 + h1) / 2
+    cut_s = (s1 - s0) / d > MIN_PART
+    cut_h = h0 != h1 and (h1 - h0) / 180 > MIN_PART
+    ss = [(s0, sm), (sm, s1)] if cut_s else [(s0, s1)]
+    hs = [(h0, hm), (hm, h1)] if cut_h else [(h0, h1)]
+    return [] if not (cut_s or cut_h) else [(a, b, c, e) for a, b in ss for c, e in hs]
+
+
+class _Producer:
+    def __init__(self, m, pool):
+        self.m, self.pool = m, pool
+        self.cover = Cover([])
+        self.index: dict[tuple, int] = {}
+        self.users: dict[int, set[int]] = {}
+        self.bad: dict[int, str] = {}
+        self.todo: list[int] = []
+
+    def add(self, box) -> int:
+        k = self.index.get(box)
+        if k is None:
+            k = self.index[box] = self.cover.add(box)
+            self.todo.append(k)
+        return k
+
+    def pull(self, o) -> list[int] | None:
+        """Cover the image ``o`` with parts of the pool (added to the cover, to be checked)."""
+        def meets(a, b, lo, hi, strict):
+            return (a < hi and lo < b) if strict and lo < hi else (a <= hi and lo <= b)
+
+        # first the parts the image overlaps (not those it only touches along an edge), then, if that does not
+        # cover it, also those it touches
+        for strict in (True, False):
+            for pb in self.pool.get(o.target, []):
+                if meets(pb[0], pb[1], o.s_lo, o.s_hi, strict) and meets(pb[2], pb[3], o.h_lo, o.h_hi, strict):
+                    self.add((o.target, *pb))
+            ids = self.cover.covered(o.target, o.s_lo, o.s_hi, o.h_lo, o.h_hi)
+            if ids is not None:
+                return ids
+        return None
+
+    def check(self, border, s0, s1, h0, h1, depth, used) -> str | None:
+        got, reason = set(), None
+        for o in self.m.cross(border, s0, s1, h0, h1):
+            if o.bad:
+                reason = o.bad
+                break
+            if o.target is None:
                 continue
-            for pb in pool.get(o.target, []):
-                if pb[0] <= o.s_hi and o.s_lo <= pb[1] and pb[2] <= o.h_hi and o.h_lo <= pb[3]:
-                    bx = (o.target, *pb)
-                    if bx not in chosen:
-                        chosen[bx] = None
-                        todo.append(bx)
-    return list(chosen)
+            ids = self.cover.covered(o.target, o.s_lo, o.s_hi, o.h_lo, o.h_hi)
+            small = (s1 - s0) / self.m.d <= PULL_SIZE and (h1 - h0) / 180 <= PULL_SIZE
+            if ids is None and (small or depth >= PRODUCER_DEPTH):
+                ids = self.pull(o)
+            if ids is None:
+                reason = f"its image on border {o.target} is not covered"
+                break
+            got.update(ids)
+        if reason is None:
+            used.update(got)
+            return None
+        if depth >= PRODUCER_DEPTH:
+            return reason
+        d = self.m.d
+        if h0 == h1 or (s1 - s0) / d >= (h1 - h0) / 180:
+            c = (s0 + s1) / 2
+            halves = ((s0, c, h0, h1), (c, s1, h0, h1))
+        else:
+            c = (h0 + h1) / 2
+            halves = ((s0, s1, h0, c), (s0, s1, c, h1))
+        for hb in halves:
+            r = self.check(border, *hb, depth + 1, used)
+            if r:
+                return r
+        return None
+
+    def run(self):
+        while self.todo:
+            k = self.todo.pop()
+            if k in self.bad or k in self.cover.dead:
+                continue
+            box = self.cover.boxes[k]
+            used: set[int] = set()
+            reason = self.check(*box, 0, used)
+            if reason:
+                self.bad[k] = reason
+                self.cover.dead.add(k)
+                b = box[0]
+                rest = [pb for pb in self.pool.get(b, []) if pb != box[1:]]
+                self.pool[b] = rest + _split(box[1:], self.m.d)
+                self.todo.extend(self.users.pop(k, ()))
+            else:
+                for n in used:
+                    self.users.setdefault(n, set()).add(k)
 
 
 def _closed_cover(m, pool, seeds):
-    boxes = _close(m, pool, seeds)
-    cover = Cover(boxes)
-    # check every part; a part that does not close is dropped, and every part whose image used it is checked
-    # again (it may close without it once the checker subdivides it), until nothing changes
-    users: dict[int, set[int]] = {}
-    bad: dict[int, str] = {}
-    todo = list(range(len(boxes)))
-    while todo:
-        k = todo.pop()
-        if k in bad:
-            continue
-        reason, used = check_box(m, cover, k)
-        if reason:
-            bad[k] = reason
-            cover.dead.add(k)
-            todo.extend(users.pop(k, ()))
-        else:
-            for n in used:
-                users.setdefault(n, set()).add(k)
-    return boxes, bad, cover
+    pr = _Producer(m, pool)
+    for bx in seeds:
+        pr.add(bx)
+    pr.run()
+    return pr.cover.boxes, pr.bad, pr.cover
 
 
 def build(res, budget: int = WORK_BUDGET) -> dict:
@@ -186,7 +255,7 @@ def build(res, budget: int = WORK_BUDGET) -> dict:
                 withheld[(i, j)] = (f"the configurations leaving it into border {b} do not have a closed cover: "
                                     f"{bad.get(full, 'not covered')}")
                 break
-    boxes = [bx for k, bx in enumerate(boxes) if k not in bad]
+    boxes = [bx for k, bx in enumerate(boxes) if k not in cover.dead]
 
     claims = []
     for (i, j) in _cells(res):

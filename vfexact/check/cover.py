@@ -19,6 +19,12 @@ class Cover:
         for k, (b, *_rest) in enumerate(boxes):
             self.by_border.setdefault(b, []).append(k)
 
+    def add(self, box: tuple) -> int:
+        self.boxes.append(box)
+        k = len(self.boxes) - 1
+        self.by_border.setdefault(box[0], []).append(k)
+        return k
+
     def covered(self, border, s_lo, s_hi, h_lo, h_hi) -> list[int] | None:
         """Indices of boxes whose union contains the closed box, or None if it is not contained."""
         ids = self.by_border.get(border, [])

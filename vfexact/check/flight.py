@@ -71,6 +71,9 @@ class Exit:
     h_hi: Fraction
     exact: bool
     how: str  # "arc", "chord", "straight": which part of the path (for messages)
+    # the ends of the entry side this exit can meet only at time 0 (a configuration that starts at that vertex
+    # and leaves at once): the touches there are those of the configuration's own arrival, checked on arrival
+    start_only_ends: tuple = ()  # the ends (u = 0 or u = d, rotated frame) of the entry side meant
 
 
 @dataclass
@@ -192,6 +195,8 @@ class Flight:
         amin = sigma * (end - hi) if sigma > 0 else sigma * (end - lo)
         sides = ("E", "N", "W") if entry_south else ("S", "E", "N", "W")
         definite_exit_before = None  # point mode: a turned angle by which the path has surely left
+        # entering across the south side, a turn whose every heading lies in [0, 180] rises (w > 0 after time 0)
+        ends = (Fraction(0), self.d) if entry_south and 0 <= end <= 180 else ()
 
         # 1. the turn, swept in pieces of turned angle
         def present(a0: Fraction):
@@ -236,7 +241,7 @@ class Flight:
                 hd = _outward(s, phi)
                 if hd is None:
                     continue
-                exits.append(Exit(s, at[0], at[1], hd[0], hd[1], False, "arc"))
+                exits.append(Exit(s, at[0], at[1], hd[0], hd[1], False, "arc", ends))
             if point:
                 # the end of the piece strictly outside the closed cell: the path has surely left by a1
                 ae = rad(A(a1)) / 2
@@ -249,7 +254,10 @@ class Flight:
                     return False
             return True
 
-        if amax > 0:
+        # a heading along the entry side, turning out of the cell: for every time after 0 the path is outside the
+        # closed cell; its only exit is the chord of length zero (below), at the start point
+        outward = entry_south and lo == hi and ((sigma > 0 and lo == 180) or (sigma < 0 and lo == 0))
+        if amax > 0 and not outward:
             n0 = max(1, int(amax // 15) + 1)
             step = amax / n0
             for k in range(n0):
@@ -269,16 +277,19 @@ class Flight:
                 ulo, uhi = bounds(u)
                 ulo, uhi = max(ulo, Fraction(0)), min(uhi, self.d)
                 if ulo <= uhi:
+                    only = (Fraction(0),) if sigma < 0 else (self.d,)
+                    if cl == chh and cl in (0, 180):  # a chord of length zero: it ends where it starts
+                        only = (Fraction(0), self.d)
                     if cl == chh:
                         h = _mod360(-cl)
-                        exits.append(Exit("S", ulo, uhi, h, h, True, "chord"))
+                        exits.append(Exit("S", ulo, uhi, h, h, True, "chord", only))
                     else:
                         hd = _outward("S", -T)
                         if hd is not None:
-                            exits.append(Exit("S", ulo, uhi, hd[0], hd[1], False, "chord"))
+                            exits.append(Exit("S", ulo, uhi, hd[0], hd[1], False, "chord", only))
 
         # 3. the turn completed inside the cell, then straight flight at the command heading (exact)
-        if definite_exit_before is not None and definite_exit_before <= amin:
+        if outward or definite_exit_before is not None and definite_exit_before <= amin:
             return
         T = rad(hull(lo, hi))
         E = rad(end)
@@ -321,4 +332,5 @@ class Flight:
             lo_, hi_ = bounds(hit)
             lo_, hi_ = max(lo_, Fraction(0)), min(hi_, d)
             if lo_ <= hi_:
-                exits.append(Exit(side, lo_, hi_, h, h, True, "straight"))
+                exits.append(Exit(side, lo_, hi_, h, h, True, "straight",
+                                  (Fraction(0), d) if entry_south and 0 < end < 180 else ()))

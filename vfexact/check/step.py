@@ -124,7 +124,13 @@ class Map:
         ni, nj = i + di, j + dj
         vert = {"E": ((i + 1, j), (i + 1, j + 1)), "N": ((i, j + 1), (i + 1, j + 1)),
                 "W": ((i, j), (i, j + 1)), "S": ((i, j), (i + 1, j))}[oside]
+        # the two ends of the entry side (rotated (0, 0) and (d, 0)), in the cell's own frame
+        inv = {0: lambda u, w: (u, w), 90: lambda u, w: (w, d - u), 180: lambda u, w: (d - u, d - w),
+               270: lambda u, w: (d - w, u)}[rot]
+        entry_ends = {inv(u0, 0) for u0 in e.start_only_ends}
         for s_end, v in ((0, vert[0]), (d, vert[1])):
+            if (v[0] - i) * d in (0, d) and ((v[0] - i) * d, (v[1] - j) * d) in entry_ends:
+                continue  # reached only at time 0, from the vertex itself: touched on arrival, checked there
             if s_lo <= s_end <= s_hi:
                 h = self.vertex_harm(*v)
                 if h:

@@ -199,3 +199,14 @@ def test_every_key_is_documented():
     assert rows <= keys, f"documented but absent: {sorted(rows - keys)}"
 
 
+
+
+def test_malformed_entries_are_bad_input(tmp_path):
+    doc = certificate()
+    doc["claims"][0]["cell"] = ["0", 0]
+    rc, out, err = run(tmp_path, doc)
+    assert rc == 2 and "claims[0]" in err and out == ""
+    doc = certificate()
+    doc["cover"][1][3] = "nan"
+    rc, _, err = run(tmp_path, doc)
+    assert rc == 2 and "cover[1]" in err

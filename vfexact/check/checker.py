@@ -130,7 +130,8 @@ def _cover(doc: dict, m: Map) -> Cover:
         if not isinstance(b, list) or len(b) != 7:
             raise BadInput(f"{where}: expected [i, j, side, s_lo, s_hi, h_lo, h_hi]")
         i, j, side = b[0], b[1], b[2]
-        if not (isinstance(i, int) and isinstance(j, int) and side in SIDES):
+        if not (isinstance(i, int) and isinstance(j, int) and not isinstance(i, bool) and not isinstance(j, bool)
+                and side in SIDES):
             raise BadInput(f"{where}: bad border {b[:3]!r}")
         boxes.append(((i, j, side), *(_q(v, where) for v in b[3:])))
     return Cover(boxes)
@@ -152,6 +153,7 @@ def check(path: str, scenario_path: str | None = None, out=None, err=None) -> in
             raise BadInput("claims is not a list")
         for k, c in enumerate(claims):
             if not (isinstance(c, dict) and isinstance(c.get("cell"), list) and len(c["cell"]) == 2
+                    and all(isinstance(v, int) and not isinstance(v, bool) for v in c["cell"])
                     and c.get("status") in ("safe", "unsafe", "undecided")):
                 raise BadInput(f"claims[{k}] is not a claim (cell, status)")
     except BadInput as exc:

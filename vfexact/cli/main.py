@@ -9,13 +9,13 @@ from typing import Sequence
 
 from .. import __version__
 from ..errors import VfexactError
-from . import compare_mc, compare_raster, export, montecarlo, plan, raster, simulate, verify
+from . import check, compare_mc, compare_raster, export, montecarlo, plan, raster, simulate, verify
 from .args import EXIT_BAD_INPUT, EXIT_OK, Parser
 
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: The subcommands in the order ``--help`` lists them; each module has ``add_cli(sub)`` and ``run``.
-SUBCOMMANDS = (simulate, montecarlo, verify, raster, plan, compare_raster, compare_mc, export)
+SUBCOMMANDS = (simulate, montecarlo, verify, check, raster, plan, compare_raster, compare_mc, export)
 
 
 def build_parser() -> argparse.ArgumentParser:

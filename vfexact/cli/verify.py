@@ -152,6 +152,9 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         res = run_verify(scenario, args.tol, display=display, workers=args.workers, **kw)
         report = outdir / "report.json"
         res.to_json(report, scenario_path=args.scenario)
+        from ..certify import write as write_certificate
+
+        cert = write_certificate(res, outdir / "certificate.json")
         if not args.no_html:
             from ..report import write_report
 
@@ -165,6 +168,8 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
                                         progress=display, command_line=["vfexact", *getattr(args, "argv", [])],
                                         pdf=args.pdf))
     out.write(_text(args.scenario, scenario, res, str(report), html, mc))
+    out.write(f"certificate: {outdir / 'certificate.json'} ({cert['cover_parts']} cover parts; "
+              f"{cert['safe_claims_withheld']} safe claims withheld as undecided)\n")
     if res.stopped is not None:
         err.write(f"vfexact verify: {res.stopped_message}; the report is partial (every cell not decided is "
                   f"undecided)\n")

@@ -474,7 +474,7 @@ def plot_comparison(comparison: MonteCarloComparison, path=None, *, run: RunComp
         matplotlib.rcParams.update({"font.family": "DejaVu Sans", "font.size": 8, "axes.titlesize": 9,
                                     "legend.fontsize": 7.5, "svg.hashsalt": "vfexact"})
         fig = _figure(19, 7.4)
-        gs = fig.add_gridspec(1, 3, width_ratios=[1.35, 1.1, 0.8], wspace=0.32, bottom=0.2, top=0.88)
+        gs = fig.add_gridspec(1, 3, width_ratios=[1.35, 1.1, 0.8], wspace=0.42, bottom=0.2, top=0.88)
         ax, bx, cx = fig.add_subplot(gs[0]), fig.add_subplot(gs[1]), fig.add_subplot(gs[2])
         map_axes(ax, sc)
         draw_verdicts(ax, vr, alpha=0.55, labels=False)
@@ -499,9 +499,9 @@ def plot_comparison(comparison: MonteCarloComparison, path=None, *, run: RunComp
             lo_n = samples_needed(pr.upper)
             hi_n = samples_needed(pr.lower)
             bx.plot([lo_n, min(hi_n, right)], [y, y], color=WITNESS["missed"], lw=5, solid_capstyle="butt")
-            if not math.isfinite(hi_n):
-                bx.annotate("", xy=(right, y), xytext=(right / 3, y),
-                            arrowprops={"arrowstyle": "-|>", "color": WITNESS["missed"], "lw": 1.5})
+            if not math.isfinite(hi_n):  # no sample count is enough: the bar runs on past the axis
+                bx.annotate("", xy=(right * 2.2, y), xytext=(right, y), annotation_clip=False,
+                            arrowprops={"arrowstyle": "-|>", "color": "#000000", "lw": 1.2})
             if pr.estimate > 0:
                 bx.plot([samples_needed(pr.estimate)], [y], marker="|", ms=12, mew=2.2, color="#000000")
         for n in comparison.sample_counts():
@@ -511,14 +511,14 @@ def plot_comparison(comparison: MonteCarloComparison, path=None, *, run: RunComp
         bx.set_xscale("log")
         bx.set_xlim(1, right)
         bx.set_ylim(-0.8, max(len(shown), 1) - 0.2)
-        bx.set_yticks(range(len(shown)),
-                      [f"({c[0]}, {c[1]})  p ≤ {probs[c].upper:.1e}" for c in reversed(shown)])
+        bx.set_yticks(range(len(shown)), [f"({c[0]}, {c[1]})" for c in reversed(shown)])
+        bx.set_ylabel("missed cell (i, j)")
         bx.set_xlabel("samples per cell that find the cell with probability 95 %:  ln 0.05 / ln(1 − p)")
         more = f", the {len(shown)} rarest of {len(cells)}" if len(cells) > len(shown) else ""
         bx.set_title(f"cells missed with N = {run.samples_per_cell}{more}: how many samples would find them?\n"
                      f"bar: from the upper to the lower bound of p (confidence {comparison.confidence:g})", pad=14)
         bx.legend(handles=[Line2D([], [], color=WITNESS["missed"], lw=5,
-                                  label="samples needed, over the bounds of p (arrow: lower bound 0, no N suffices)"),
+                                  label="samples needed, over the bounds of p (arrow: lower bound of p is 0, no N is enough)"),
                            Line2D([], [], ls="", marker="|", ms=12, mew=2.2, color="#000000",
                                   label="at the estimate of p (where it is above 0)"),
                            Line2D([], [], color="#555555", ls=":", label="sample counts of the runs")],

@@ -50,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
 def read_report(path: str) -> dict:
     """The report at ``path``; an :class:`InputError` naming the file if it is not a ``vfexact verify`` report."""
     from vfexact.errors import InputError
+    from vfexact.verify import SCHEMA
 
     try:
         with open(path, encoding="utf-8") as f:
@@ -58,9 +59,9 @@ def read_report(path: str) -> dict:
         raise InputError(f"{path}: not a vfexact verify report (not UTF-8 text)") from None
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}: not a vfexact verify report (not JSON: {exc.msg}, line {exc.lineno})") from None
-    if not isinstance(doc, dict) or doc.get("schema") != "vfexact.verify/1":
+    if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
-        raise InputError(f"{path}: not a vfexact verify report (schema {found!r}, expected 'vfexact.verify/1'; "
+        raise InputError(f"{path}: not a vfexact verify report (schema {found!r}, expected {SCHEMA!r}; "
                          "write one with: vfexact verify SCENARIO --out DIR)")
     return doc
 

@@ -65,7 +65,7 @@ def test_witnesses_a_directory(tmp_path):
     (b"not json at all\n", "not JSON"),
     (b"\xff\xfe\x00binary", "not UTF-8"),
     (b"[1, 2, 3]\n", "not a vfexact verify report"),
-    ((EXAMPLES / "corridor.json").read_bytes(), "expected 'vfexact.verify/1'"),  # a scenario, not a report
+    ((EXAMPLES / "corridor.json").read_bytes(), "expected 'vfexact.verify/2'"),  # a scenario, not a report
 ])
 def test_witnesses_wrong_file(tmp_path, content, needle):
     bad = tmp_path / "bad.json"

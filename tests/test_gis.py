@@ -24,7 +24,7 @@ from vfexact.cli import main
 from vfexact.errors import ScenarioError
 from vfexact.gis.export import report_geojson, witness_path
 from vfexact.scenario import Scenario, loads_scenario
-from vfexact.verify import VerifySettings, verify
+from vfexact.verify import SCHEMA as REPORT_SCHEMA, VerifySettings, verify
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMPUS = ROOT / "examples" / "campus"
@@ -199,7 +199,7 @@ def campus_report_skeleton() -> dict:
     cell undecided; the polygons do not depend on verdicts.  The slow tier exports a real report."""
     sc = load_scenario(CAMPUS / "scenario.json")
     res_like = {
-        "schema": "vfexact.verify/1",
+        "schema": REPORT_SCHEMA,
         "scenario": {
             "name": sc.name, "sha256": None, "nx": sc.nx, "ny": sc.ny, "cell_size": "10", "turn_radius": "18",
             "obstacles": [[i, j] for i, j in sc.cells() if sc.kind(i, j).value == "#"],

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import warnings
 from fractions import Fraction
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from vfexact import cli
+from vfexact.errors import InputError
 from vfexact.mccompare import (
     SCHEMA,
     compare_montecarlo,

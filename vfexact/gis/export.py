@@ -1,6 +1,6 @@
 """The verifier's report as GeoJSON: cells as polygons, witness trajectories as LineStrings.
 
-:func:`report_geojson` turns a ``report.json`` (schema ``vfexact.verify/1``,
+:func:`report_geojson` turns a ``report.json`` (schema ``vfexact.verify/2``,
 ``docs/report-schema.md``) into a GeoJSON FeatureCollection:
 
 * one ``Polygon`` per cell of the map, with the properties ``feature``
@@ -33,13 +33,13 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..verify import SCHEMA as REPORT_SCHEMA  # the schema of report.json, written once
 from .frame import Frame
 
 __all__ = ["GEOJSON_SCHEMA", "load_report", "report_frame", "report_geojson", "witness_path", "write_geojson"]
 
 #: The ``vfexact.schema`` member of an exported file.
 GEOJSON_SCHEMA = "vfexact.geojson/1"
-REPORT_SCHEMA = "vfexact.verify/1"
 
 
 def load_report(path: str | Path) -> dict[str, Any]:

@@ -3149,11 +3149,6 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         sample_cell.append(np.full(ns, k))
     pts = np.concatenate(sample_rows) if sample_rows else np.zeros((0, 3))
     pcell = np.concatenate(sample_cell) if sample_cell else np.zeros(0, dtype=np.int64)
-    if progress:
-        progress("classify samples", 0, len(pts))
-    codes = _classify_parallel(P, F, pts, st.max_crossings, n_workers)
-    if progress:
-        progress("classify samples", len(pts), len(pts))
     # witness candidates; progress counts the cells that may be unsafe and those with a witness so far
     n_maybe = int(maybe.sum())
 
@@ -3205,6 +3200,13 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
         confirm_first([(int(k), x, y, th, None, None) for (x, y, th), k in zip(pts_[sel], cell_[sel])], limit)
 
     take_interior(wpts, wcell, wcodes)
+    # the uniform samples after the witness candidates (a run stopped at its budget while classifying
+    # them has its witnesses already); the verdicts do not depend on the order
+    if progress:
+        progress("classify samples", 0, len(pts))
+    codes = _classify_parallel(P, F, pts, st.max_crossings, n_workers)
+    if progress:
+        progress("classify samples", len(pts), len(pts))
     take_interior(pts, pcell, codes)
     # stage 2: outer boxes of the cell's exits (backed up inside) and of its entries (border configurations)
     need = [int(k) for k in np.nonzero(maybe)[0] if int(k) not in witnesses]

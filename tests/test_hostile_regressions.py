@@ -117,9 +117,12 @@ def test_many_decimals_cli(tmp_path, capsys):
 
 
 def _run_limited(cmd: list[str], seconds: float) -> tuple[int | None, str, float, float]:
-    """Run ``cmd``; kill it after ``seconds``.  (exit code or None if killed, stderr, wall seconds, peak MB)."""
+    """Run ``python -m MODULE ARGS`` (``cmd`` without the interpreter and ``-m``) through ``hostile.peak``;
+    kill it after ``seconds``.  (exit code or None if killed, stderr, wall seconds, the process's own peak MB)."""
+    cmd = [sys.executable, "-m", "hostile.peak", *cmd]
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO), str(REPO / "tests")]
+                                        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     with tempfile.TemporaryFile() as err:
         t0 = time.perf_counter()
         p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL, env=env)
@@ -132,14 +135,16 @@ def _run_limited(cmd: list[str], seconds: float) -> tuple[int | None, str, float
         timer = threading.Timer(seconds, kill)
         timer.start()
         try:
-            _, status, usage = os.wait4(p.pid, 0)
+            _, status, _ = os.wait4(p.pid, 0)
         finally:
             timer.cancel()
         p.returncode = os.waitstatus_to_exitcode(status)
         wall = time.perf_counter() - t0
         err.seek(0)
         stderr = err.read().decode("utf-8", "replace")
-    return (None if killed.is_set() else p.returncode), stderr, wall, usage.ru_maxrss / 1024
+    from hostile.peak import parse
+
+    return (None if killed.is_set() else p.returncode), stderr, wall, parse(stderr) or 0.0
 
 
 def test_neartie_left_bounded(tmp_path):
@@ -150,7 +155,7 @@ def test_neartie_left_bounded(tmp_path):
     path.write_text(NEARTIE_LEFT, encoding="utf-8")
     out = tmp_path / "out"
     code, stderr, wall, mb = _run_limited(
-        [sys.executable, "-m", "vfexact", "verify", str(path), "--out", str(out), "--no-html", "--quiet",
+        ["vfexact", "verify", str(path), "--out", str(out), "--no-html", "--quiet",
          "--workers", "1", "--max-seconds", "30", "--max-memory", "450"], NEARTIE_SECONDS)
     assert code is not None, f"still running after {NEARTIE_SECONDS:.0f} s (killed)"
     assert "Traceback" not in stderr, stderr

@@ -27,7 +27,7 @@ project's loader from its JSON text, runs ``vfexact.verify.verify`` and
 
 :func:`check_map_isolated` runs :func:`check_map` in a fresh Python process
 (``python -m hostile.check --child SEED N``), which enforces the budgets with
-a watchdog; its peak memory comes from ``wait4``.  :func:`run_cli` runs
+a watchdog; its peak memory is the child's own ``VmHWM`` (:mod:`hostile.peak` says why not ``wait4``).  :func:`run_cli` runs
 ``vfexact verify MAP --out DIR`` in a subprocess and reports a nonzero exit
 or a traceback as a **cli** failure.
 
@@ -50,6 +50,7 @@ from dataclasses import asdict, dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
+from . import peak
 from .generate import Start, generate_map, generate_starts, map_features, scenario_json
 
 MAX_SECONDS = 60.0  #: budget of one verification (verify + classify) of a map of <= 64 cells, in CPU seconds
@@ -377,20 +378,19 @@ def _run_limited(cmd: list[str], timeout: float, cwd: str | None = None):
 
 def check_map_isolated(seed: int, n_starts: int, timeout: float = 1200.0) -> MapReport:
     """:func:`check_map` in a fresh process (``python -m hostile.check --child``): the budgets are enforced by a
-    watchdog there, and the peak memory is the process's own (``wait4``)."""
+    watchdog there, and the peak memory is the process's own (its ``VmHWM``, :mod:`hostile.peak`)."""
     here = str(Path(__file__).resolve().parent.parent)
     code, out, err, usage, killed = _run_limited(
         [sys.executable, "-m", "hostile.check", "--child", str(seed), str(n_starts)], timeout, cwd=here)
     lines = [ln for ln in out.splitlines() if ln.startswith("{")]
     if lines and not killed:
-        rep = _from_dict(json.loads(lines[-1]))
-        rep.peak_mb = max(rep.peak_mb, usage.ru_maxrss / 1024)
+        rep = _from_dict(json.loads(lines[-1]))  # peak_mb: the child's own VmHWM (hostile.peak says why)
         if rep.peak_mb > MAX_MB and not any(p.kind == "budget" for p in rep.problems):
             rep.problems.append(Problem("budget", seed, scenario_json(generate_map(seed)),
                                         f"peak memory {rep.peak_mb:.0f} MB (budget {MAX_MB:.0f} MB)"))
         return rep
     doc = generate_map(seed)
-    rep = MapReport(seed, doc["name"], map_features(doc), peak_mb=usage.ru_maxrss / 1024)
+    rep = MapReport(seed, doc["name"], map_features(doc))
     if killed:
         rep.problems.append(Problem("budget", seed, scenario_json(doc),
                                     f"the map's check did not finish within {timeout:.0f} s"))
@@ -420,11 +420,13 @@ def run_cli(seed: int, workdir: str | os.PathLike[str], timeout: float = 300.0) 
     work = Path(workdir)
     path = work / f"hostile-{seed}.json"
     path.write_text(text, encoding="utf-8")
-    cmd = [sys.executable, "-m", "vfexact", "verify", str(path), "--out", str(work / f"out-{seed}"),
+    here = str(Path(__file__).resolve().parent.parent)
+    cmd = [sys.executable, "-m", "hostile.peak", "vfexact", "verify", str(path), "--out",
+           str(work / f"out-{seed}"),
            "--tol", "0.125", "--samples", "16", "--mc-samples", "20", "--quiet", "--workers", "1"]
     t0 = time.perf_counter()
-    code, _, stderr, usage, killed = _run_limited(cmd, timeout)
-    wall, mb = time.perf_counter() - t0, usage.ru_maxrss / 1024
+    code, _, stderr, usage, killed = _run_limited(cmd, timeout, cwd=here)
+    wall, mb = time.perf_counter() - t0, peak.parse(stderr) or 0.0
     seconds = usage.ru_utime + usage.ru_stime  # CPU seconds of the process (one worker)
     problems = []
     if killed:

@@ -2506,9 +2506,14 @@ class VerifyResult:
         self._cells: dict[tuple[int, int], CellReport] = cells
         self.stats = stats
         self.inductive = inductive
-        # set by verify when the run reached its budget (BudgetStop) and the message that says so
+        # set by verify when the run reached its budget (a BudgetStop)
         self.stopped = None
-        self.stopped_message: str | None = None
+
+    @property
+    def stopped_message(self) -> str | None:
+        """Which budget the run reached, in which stage and when; None for a complete run."""
+        st = self.settings
+        return None if self.stopped is None else self.stopped.message(st.max_seconds, st.max_memory_mb)
 
     # -- verdicts
     def cell_status(self, i: int, j: int) -> str:
@@ -3305,7 +3310,6 @@ def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progre
     res = VerifyResult(scenario, st, L, P, cells, stats, inductive)
     res.seconds = {"propagation": t_prop, "total": time.perf_counter() - t0}
     res.stopped = budget.stop
-    res.stopped_message = budget.message()
     return res
 
 

@@ -74,8 +74,8 @@ def test_the_verifier_is_exported_from_the_package():
 def test_verdict_codes_are_the_engine_codes_and_the_labels_the_statuses():
     import importlib
 
-    V = importlib.import_module("vfexact.verify")
-    assert (Verdict.UNSAFE, Verdict.SAFE, Verdict.UNDECIDED) == (V._UNSAFE, V._SAFE, V._UNDECIDED)
+    from vfexact.verify import codes
+    assert (Verdict.UNSAFE, Verdict.SAFE, Verdict.UNDECIDED) == (codes._UNSAFE, codes._SAFE, codes._UNDECIDED)
     assert [v.label for v in Verdict] == ["unsafe", "safe", "undecided", "obstacle", "goal"]
     assert all(Verdict.of(v.label) is v for v in Verdict)
     with pytest.raises(InputError):
@@ -279,8 +279,8 @@ def test_clopper_pearson_on_large_samples(k, n):
 def test_no_hand_written_incomplete_beta():
     import importlib
 
-    V = importlib.import_module("vfexact.verify")
-    assert not hasattr(V, "_betacf") and not hasattr(V, "_betainc")
+    from vfexact.verify import statistics
+    assert not hasattr(statistics, "_betacf") and not hasattr(statistics, "_betainc")
 
 
 # -- reprs --------------------------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """The box proof of cells (the last stage of ``verify``) and the set follower it rests on.
 
 A cell whose exit borders carry outer boxes but no witness is proved safe when every one of those
-boxes, followed as a set of configurations (``_Follower.classify_sets``, subdivided where needed),
+boxes, followed as a set of configurations (``Follower.classify_sets``, subdivided where needed),
 is proved safe.  Ground truth: the vectorised engine and the reference simulator (at 50 digits for
 every configuration the faster ones call unsafe or cannot decide).
 """
@@ -18,6 +18,9 @@ from vfexact import Outcome, load_scenario, simulate
 from vfexact.fields import adversarial, random_scenario, smooth
 from vfexact.geometry import HEADING_RANGE_DEG
 from vfexact.vecsim import BUDGET, OBSTACLE, run
+from vfexact.verify.codes import _SAFE
+from vfexact.verify.follower import Follower
+from vfexact.verify.workers import _classify_set_rows
 
 V = importlib.import_module("vfexact.verify")  # the module (vfexact.verify is the function)
 
@@ -34,13 +37,11 @@ def _box_proved(res):
     return [c for c in res.safe_cells() if BOX_REASON in res._cell(*c).reason]
 
 
-def test_box_proof_only_turns_undecided_cells_into_safe_ones(smooth10, monkeypatch):
+def test_box_proof_only_turns_undecided_cells_into_safe_ones(smooth10):
     sc, res = smooth10
     proved = _box_proved(res)
     assert proved and res.stats["box_proof_proved"] == len(proved) <= res.stats["box_proof_cells"]
-    monkeypatch.setattr(V, "BOX_PROOF_CELL_SETS", -1)  # no cell qualifies: the proof is off
-    monkeypatch.setattr(V, "BOX_PROOF_LARGE", -1)
-    base = V.verify(sc)
+    base = V.verify(sc, V.VerifySettings(box_proof=False))
     assert base.stats["box_proof_proved"] == 0 and not _box_proved(base)
     assert base.unsafe_cells() == res.unsafe_cells()
     assert set(base.safe_cells()) | set(proved) == set(res.safe_cells())
@@ -100,11 +101,11 @@ def _border_start(L, bid, s, sc):
 def _check_sets(sc, n_sets, seed):
     res = V.verify(sc, V.VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=0,
                                         max_crossings=60))
-    L, F = res._L, V._Follower(res._P)
+    L, F = res._L, Follower(res._P)
     rng = np.random.default_rng(seed)
     rows = _random_sets(L, rng, n_sets)
-    codes = V._classify_set_rows(F, rows, 60)[:, 0]
-    safe = np.nonzero(codes == V._SAFE)[0]
+    codes = _classify_set_rows(F, rows, 60)[:, 0]
+    safe = np.nonzero(codes == _SAFE)[0]
     checked = 0
     for m in safe:
         bid, s0, s1, h0, h1, h = rows[m]

@@ -30,10 +30,13 @@ import vfexact.engine as E
 from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
 from vfexact.geometry import Side
-from vfexact.verify import (SIDE_INDEX, VerifySettings, _circle_within, _Follower, _Layout, _Propagator, _Tree, _SAFE, _UNSAFE,
-                            _UNDECIDED, verify)
-
-verify_module = importlib.import_module("vfexact.verify")  # the module (vfexact.verify is the function)
+from vfexact.verify import SIDE_INDEX, SIDES, VerifySettings, verify
+from vfexact.verify import exact_rules
+from vfexact.verify.branches import Tree, _circle_within
+from vfexact.verify.codes import _SAFE, _UNDECIDED, _UNSAFE
+from vfexact.verify.follower import Follower
+from vfexact.verify.layout import Layout
+from vfexact.verify.propagation import Propagator
 
 DATA = json.loads((Path(__file__).parent / "data" / "follow_points.json").read_text())
 
@@ -80,7 +83,7 @@ def test_circle_knowledge_must_cover_the_recorded_node():
 
 def test_cycle_leaf_inherits_unsafe_only_from_its_reference():
     # root 0: AND of leaf 1 (proved unsafe) and leaf 2 (a cycle leaf inside node 1)
-    t = _Tree(1)
+    t = Tree(1)
     a, b = t.split(0, 1, 2)
     t.value[a] = _UNSAFE
     t.value[b] = _SAFE
@@ -88,14 +91,14 @@ def test_cycle_leaf_inherits_unsafe_only_from_its_reference():
     t.refs[0] = [(b, a)]
     assert t.evaluate(0) == _UNSAFE
     # a cycle leaf whose reference is safe stays safe; the root is safe only if everything is
-    t2 = _Tree(1)
+    t2 = Tree(1)
     a, b = t2.split(0, 1, 2)
     t2.value[a] = _SAFE
     t2.value[b] = _SAFE
     t2.refs[0] = [(b, a)]
     assert t2.evaluate(0) == _SAFE
     # a reference left undecided gives the leaf nothing
-    t3 = _Tree(1)
+    t3 = Tree(1)
     a, b = t3.split(0, 1, 2)
     t3.value[b] = _SAFE
     t3.refs[0] = [(b, a)]
@@ -125,11 +128,11 @@ _RING_LOOPS = [
 def _follower_without_sets(sc):
     """A follower whose border sets are undecided everywhere: every configuration is followed until
     its branches reach the map edge, a goal, or close a cycle."""
-    L = _Layout(sc, VerifySettings(s_boxes=8, heading_boxes=8, line_boxes=16))
-    P = _Propagator(L)
+    L = Layout(sc, VerifySettings(s_boxes=8, heading_boxes=8, line_boxes=16))
+    P = Propagator(L)
     P.S2o[:] = True
     P.S1o[:] = True
-    return _Follower(P)
+    return Follower(P)
 
 
 def test_exact_centres_close_cycles_through_coincidences(monkeypatch):
@@ -140,12 +143,12 @@ def test_exact_centres_close_cycles_through_coincidences(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
     # the same follower without the exact values: the enclosures grow each lap and never close
-    monkeypatch.setattr(_Follower, "_exact_state", lambda *a, **k: None)
+    monkeypatch.setattr(Follower, "_exact_state", lambda *a, **k: None)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
 def test_affine_forms():
-    lin = _Follower._lin
+    lin = Follower._lin
     s = (0, Fraction(1), Fraction(0))
     assert lin([(1, s)], Fraction(3, 2)) == (0, 1, Fraction(3, 2))
     assert lin([(2, (0, Fraction(1), Fraction(1))), (-1, (0, Fraction(1), Fraction(5)))], 0) == (0, 1, -3)
@@ -167,7 +170,7 @@ def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.OBSTACLE
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNSAFE] * len(pts)
     # with the heading only as an enclosure, the two turns are an AND (which is true is unknown)
-    monkeypatch.setattr(_Follower, "_intern_heading", lambda self, q, enclosure: -1)
+    monkeypatch.setattr(Follower, "_intern_heading", lambda self, q, enclosure: -1)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
@@ -190,7 +193,7 @@ def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
     # without unknowns for the line offsets the enclosures grow each lap and never close
-    monkeypatch.setattr(verify_module, "_OFFSET_UNKNOWNS_AFTER", 10**9)
+    monkeypatch.setattr(exact_rules, "_OFFSET_UNKNOWNS_AFTER", 10**9)
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
@@ -261,15 +264,15 @@ def test_flight_along_a_line_through_a_vertex_is_never_safe():
     res = verify(sc, VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=16))
     L = res._L
     bid = 4 * L.T.index[(0, 1)] + 1  # the south border of cell (0, 1)
-    assert verify_module.SIDES[bid % 4].value == "S"
+    assert SIDES[bid % 4].value == "S"
     h = L.heads[bid].index(Fraction(120))
-    code = _Follower(res._P).classify_border([bid], [1.0], [0.0], [h], 400)[0]
+    code = Follower(res._P).classify_border([bid], [1.0], [0.0], [h], 400)[0]
     assert code != _SAFE
     assert res.cell_status(0, 1) != "safe"
 
 
 # ---------------------------------------------------------------------------
-# circles the policy keeps the vehicle on (_Follower.invariant_circle)
+# circles the policy keeps the vehicle on (Follower.invariant_circle)
 # ---------------------------------------------------------------------------
 
 #: tests/data/handsolved/tie-left.json: columns 0-1 command 0 deg, column 2 180 deg, obstacle row on top

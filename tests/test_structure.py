@@ -21,16 +21,6 @@ import vfexact
 
 PACKAGE = Path(vfexact.__file__).resolve().parent
 
-# Uses of private names in modules that are being reworked; each entry must still be needed
-# (the test fails when one is no longer used, so the list only shrinks).
-PENDING = {
-    ("vfexact.engine", "vfexact.cellmaps._from_canonical_deg"),
-    ("vfexact.engine", "vfexact.cellmaps._to_canonical_deg"),
-    ("vfexact.verify", "vfexact.engine._deg_enclosure"),
-    ("vfexact.verify", "vfexact.engine._CAND_FIELDS"),
-}
-
-
 def modules() -> dict[str, Path]:
     out = {}
     for path in sorted(PACKAGE.rglob("*.py")):
@@ -106,7 +96,7 @@ def test_no_library_module_imports_the_cli():
 
 def test_no_module_uses_another_modules_private_names():
     mods = modules()
-    seen, bad = set(), []
+    bad = []
     for module, path in mods.items():
         tree, found, bound = imports(module, path)
         uses = []
@@ -125,9 +115,12 @@ def test_no_module_uses_another_modules_private_names():
                 continue
             if target == "vfexact._generated" or target.startswith("vfexact._generated."):
                 continue
-            if (module, full) in PENDING:
-                seen.add((module, full))
-                continue
             bad.append(f"{path.relative_to(PACKAGE.parent)}:{line} uses {full}")
     assert not bad, "private names of other modules:\n" + "\n".join(sorted(set(bad)))
-    assert seen == PENDING, f"no longer needed in PENDING: {sorted(PENDING - seen)}"
+
+
+def test_no_module_of_the_verifier_is_over_800_lines():
+    """The verifier is a package of modules with one job each (docs/verifier.md, "The code")."""
+    long = {p.name: n for p in sorted((PACKAGE / "verify").glob("*.py"))
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > 800}
+    assert not long, f"modules of vfexact/verify over 800 lines: {long}"

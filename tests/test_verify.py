@@ -21,6 +21,9 @@ from vfexact.cli import main
 from vfexact.fields import random_scenario, adversarial, smooth
 from vfexact.vecsim import BUDGET, OBSTACLE, run
 from vfexact.verify import VerifySettings, verify
+from vfexact.verify.follower import Follower
+from vfexact.verify.layout import Layout, _enclose
+from vfexact.verify.propagation import Propagator
 
 FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=64, samples_per_cell=32)
 
@@ -188,7 +191,8 @@ def test_chords_move_the_way_the_propagation_assumes():
     ``_CHORD_DIRECTION``; the propagation drops the neighbour box behind it on that fact."""
     from vfexact import engine as E
     from vfexact.geometry import Side
-    from vfexact.verify import _CHORD_DIRECTION, HEADING_RANGE_DEG
+    from vfexact.geometry import HEADING_RANGE_DEG
+    from vfexact.turnrule import CHORD_DIRECTION as _CHORD_DIRECTION
 
     rng = np.random.default_rng(0)
     chords = 0
@@ -302,7 +306,7 @@ def test_vectorised_cell_lookup_matches_exact_arithmetic(d):
 
     sc = smooth(6, 5, seed=2, d=float(d), r=float(d), obstacle_fraction=0.2, outside="exit")
     dq = Fraction(d)
-    F = V._Follower(V._Propagator(V._Layout(sc, FAST)))
+    F = Follower(Propagator(Layout(sc, FAST)))
     rng = np.random.default_rng(4)
     n = 20_000
     df = float(dq)
@@ -329,7 +333,7 @@ def test_vectorised_cell_lookup_matches_exact_arithmetic(d):
         fx, fy = Fraction(pts[r, 0]), Fraction(pts[r, 1])
         i, j = math.floor(fx / dq), math.floor(fy / dq)
         assert T.index[(i, j)] == k[t]
-        assert tuple(xe[t]) == V._enclose(fx - i * dq) and tuple(ye[t]) == V._enclose(fy - j * dq)
+        assert tuple(xe[t]) == _enclose(fx - i * dq) and tuple(ye[t]) == _enclose(fy - j * dq)
     # and classify answers the same with or without the vectorised lookup
     sub = pts[np.isin(np.arange(n), rows)][:3000]
     with_fast = F.classify(sub, 40)
@@ -353,12 +357,14 @@ def test_workers_are_stopped_when_verify_fails():
 def test_edge_counts_match_direct_counts_of_the_sets():
     """The corner indices every edge keeps give, for random sets, the number of set boxes in its
     exit range as counted directly from the ranges ``_compute`` produced."""
-    from vfexact.verify import SIDES, T_RECT1, T_RECT2, _Edges, _Layout, _Propagator
+    from vfexact.verify import SIDES
+    from vfexact.verify.codes import T_RECT1, T_RECT2
+    from vfexact.verify.propagation import Edges
 
     sc = smooth(5, 4, seed=11, r=6, obstacle_fraction=0.1, outside="exit")
     st = VerifySettings(s_boxes=6, heading_boxes=5, line_boxes=9)
-    L = _Layout(sc, st)
-    P = _Propagator(L)
+    L = Layout(sc, st)
+    P = Propagator(L)
     rng = np.random.default_rng(5)
     P.S2o[:] = rng.random(P.S2o.shape) < 0.3
     P.S1o[:] = rng.random(P.S1o.shape) < 0.3
@@ -369,7 +375,7 @@ def test_edge_counts_match_direct_counts_of_the_sets():
     checked = 0
     for a, side in enumerate(SIDES):
         for bid, (cat, or_box) in P._compute(side, [4 * k + a for k in range(L.nc)]).items():
-            ed = _Edges.build(cat, or_box, nbox, st, L.nb)
+            ed = Edges.build(cat, or_box, nbox, st, L.nb)
             cnt = P._edge_counts(ed, "outer")
             rect = np.nonzero(np.isin(cat["code"], [T_RECT2, T_RECT1]))[0]
             # build() orders RECT2 rows, then RECT1 rows, each by source box (stable): the same here

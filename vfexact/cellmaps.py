@@ -68,7 +68,7 @@ from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Tie
 from .turnrule import LEFT, RIGHT, turn_sigmas
 
-__all__ = ["CellMap", "Branch", "Undecided", "PieceKey", "Piece", "Curve", "ROTATION"]
+__all__ = ["CellMap", "Branch", "Undecided", "PieceKey", "Piece", "Curve", "ROTATION", "to_canonical_deg", "from_canonical_deg"]
 
 #: quarter turns k of the symmetry taking the canonical entry side S to each side
 ROTATION = {Side.S: 0, Side.E: 1, Side.N: 2, Side.W: -1}
@@ -80,12 +80,12 @@ def _case(side: Side, turn: str) -> str:
     return f"{side.value}{turn}"
 
 
-def _to_canonical_deg(side: Side, turn: str, theta: Fraction) -> Fraction:
+def to_canonical_deg(side: Side, turn: str, theta: Fraction) -> Fraction:
     k = ROTATION[side]
     return theta - 90 * k if turn == "L" else 180 + 90 * k - theta
 
 
-def _from_canonical_deg(side: Side, turn: str, psi: Fraction) -> Fraction:
+def from_canonical_deg(side: Side, turn: str, psi: Fraction) -> Fraction:
     k = ROTATION[side]
     return psi + 90 * k if turn == "L" else 180 - psi + 90 * k
 
@@ -338,9 +338,9 @@ class CellMap:
         self._tc_rep: dict[tuple[Side, str], Fraction] = {}
         for side in Side:
             for turn in ("L", "R"):
-                tcc = _to_canonical_deg(side, turn, self.theta_c) % 360
+                tcc = to_canonical_deg(side, turn, self.theta_c) % 360
                 self._tcc[side, turn] = tcc
-                self._tc_rep[side, turn] = _from_canonical_deg(side, turn, tcc)
+                self._tc_rep[side, turn] = from_canonical_deg(side, turn, tcc)
         sin_sign = 0 if self.theta_c in (0, 180) else (1 if self.theta_c < 180 else -1)
         cos_sign = 0 if self.theta_c in (90, 270) else (1 if (self.theta_c < 90 or self.theta_c > 270) else -1)
         #: sides a straight flight with heading theta_c can leave through (exact)

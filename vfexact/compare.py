@@ -509,24 +509,7 @@ def _classify_border(vres, keys, samples) -> list[str]:
     and heading are not rounded into map coordinates; a sample whose exact
     heading is one of the border's exact-heading lines is followed on that line.
     """
-    from .verify import SIDE_INDEX, VERDICTS
-
-    if not keys:
-        return []
-    L = vres._L
-    bids, ss, th, hidx = [], [], [], []
-    for (i, j, side), (s, t_deg, exact) in zip(keys, samples):
-        bid = 4 * L.T.index[(i, j)] + SIDE_INDEX[Side(side)]
-        h = -1
-        if exact is not None and exact in L.heads[bid]:
-            h = L.heads[bid].index(exact)
-        bids.append(bid)
-        ss.append(s)
-        th.append(math.radians(t_deg))
-        hidx.append(h)
-    codes = vres._F.classify_border(np.asarray(bids, dtype=np.int64), np.asarray(ss), np.asarray(th),
-                                    np.asarray(hidx, dtype=np.int64), vres.settings.max_crossings)
-    return [VERDICTS[int(c)] for c in codes]
+    return vres.classify_border([(key, s, t_deg, exact) for key, (s, t_deg, exact) in zip(keys, samples)])
 
 
 #: bins whose samples the explanation of the missed bins may classify, over one comparison

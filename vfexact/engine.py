@@ -47,12 +47,13 @@ import numpy as np
 
 from ._generated import kernels as _k
 from .arith.vecint import IA, VECINT, TriArray
-from .cellmaps import ROTATION, _from_canonical_deg, _to_canonical_deg, first_events
+from .cellmaps import ROTATION, from_canonical_deg, to_canonical_deg, first_events
 from .geometry import HEADING_RANGE_DEG, Side, normalise_on_side
 from .scenario import Scenario, Tie
 from .turnrule import LEFT, RIGHT, is_tie, turn_sigmas
 
-__all__ = ["SIDES", "SIDE_INDEX", "CellTable", "Candidates", "border_candidates", "interior_candidates"]
+__all__ = ["SIDES", "SIDE_INDEX", "CellTable", "Candidates", "CAND_FIELDS", "border_candidates", "interior_candidates",
+           "deg_enclosure"]
 
 SIDES = (Side.W, Side.S, Side.E, Side.N)
 SIDE_INDEX = {s: k for k, s in enumerate(SIDES)}
@@ -67,7 +68,7 @@ CHORD_OUT, CHORD_NONE, CHORD_AT_LO, CHORD_AT_HI = 0, 1, 2, 3
 _RAD_CACHE: dict[Fraction, tuple[float, float]] = {}
 
 
-def _deg_enclosure(ops, values):
+def deg_enclosure(ops, values):
     """Enclosure (radians) of an array of exact headings in degrees."""
     lo = np.empty(len(values))
     hi = np.empty(len(values))
@@ -107,11 +108,11 @@ class CellTable:
         self.tcc_exact: dict[tuple[Side, str], list[Fraction]] = {}
         for side in SIDES:
             for turn in ("L", "R"):
-                tcc = [_to_canonical_deg(side, turn, q) % 360 for q in self.theta_c]
+                tcc = [to_canonical_deg(side, turn, q) % 360 for q in self.theta_c]
                 self.tcc_exact[side, turn] = tcc
-                self.tc_rep[side, turn] = _deg_enclosure(ops, [_from_canonical_deg(side, turn, t) for t in tcc])
-            self.tcc_l[side] = _deg_enclosure(ops, self.tcc_exact[side, "L"])
-        self.tc_ray = _deg_enclosure(ops, self.theta_c)
+                self.tc_rep[side, turn] = deg_enclosure(ops, [from_canonical_deg(side, turn, t) for t in tcc])
+            self.tcc_l[side] = deg_enclosure(ops, self.tcc_exact[side, "L"])
+        self.tc_ray = deg_enclosure(ops, self.theta_c)
         # exact signs of sin / cos of the command: which sides a straight flight can leave through
         ok = np.zeros((n, 4), dtype=bool)
         for k, q in enumerate(self.theta_c):
@@ -135,8 +136,8 @@ class CellTable:
             c = [normalise_on_side(side, q) for q in self.theta_c]
             t = [normalise_on_side(side, q + 180) for q in self.theta_c]
             self.cmd_on_side[side], self.tie_on_side[side] = c, t
-            self.cmd_rad[side] = _deg_enclosure(ops, c)
-            self.tie_rad[side] = _deg_enclosure(ops, t)
+            self.cmd_rad[side] = deg_enclosure(ops, c)
+            self.tie_rad[side] = deg_enclosure(ops, t)
 
         # per entry side: whether a turn can leave through the side it entered by before it completes
         # (a chord), by the command's direction on that side (see _turn): CHORD_OUT the command points
@@ -151,7 +152,7 @@ class CellTable:
             self.chord_rule[side] = np.array([CHORD_NONE if lo < c < hi else CHORD_AT_LO if c == lo
                                               else CHORD_AT_HI if c == hi else CHORD_OUT
                                               for c in self.cmd_on_side[side]], dtype=np.int64)
-            (_, lo_b), (hi_a, _) = (ops.bounds(_deg_enclosure(ops, [Fraction(v)])) for v in (lo, hi))
+            (_, lo_b), (hi_a, _) = (ops.bounds(deg_enclosure(ops, [Fraction(v)])) for v in (lo, hi))
             self.side_rad[side] = (float(np.max(lo_b)), float(np.min(hi_a)))
 
     def turns_exact(self, k: int, heading: Fraction) -> tuple[int, ...]:
@@ -200,13 +201,13 @@ class Candidates:
         parts = [p for p in parts if len(p.row)]
         if not parts:
             return Candidates.empty()
-        return Candidates(*(np.concatenate([getattr(p, f) for p in parts]) for f in _CAND_FIELDS))
+        return Candidates(*(np.concatenate([getattr(p, f) for p in parts]) for f in CAND_FIELDS))
 
     def __len__(self) -> int:
         return len(self.row)
 
 
-_CAND_FIELDS = ("row", "turn", "kind", "exit", "certain", "s_lo", "s_hi", "h_lo", "h_hi")
+CAND_FIELDS = ("row", "turn", "kind", "exit", "certain", "s_lo", "s_hi", "h_lo", "h_hi")
 
 
 def _make(rows, turn, kind, exit_idx, certain, s, h=None) -> Candidates:
@@ -812,7 +813,7 @@ def border_candidates(T: CellTable, side: Side, k, s_lo, s_hi, h_lo=None, h_hi=N
     if exact_info is None:
         exact = [Fraction(q) for q in exact]
         mask = np.array([exact_turn_mask(T, int(kk), q) for kk, q in zip(k, exact)], dtype=np.int64)
-        th = _deg_enclosure(ops, exact) if n else ops.interval(np.zeros(0), np.zeros(0))
+        th = deg_enclosure(ops, exact) if n else ops.interval(np.zeros(0), np.zeros(0))
     else:
         th_lo, th_hi, mask = exact_info
         th = ops.interval(np.asarray(th_lo, dtype=float), np.asarray(th_hi, dtype=float))
@@ -908,7 +909,7 @@ def interior_candidates(T: CellTable, k, x, y, theta, x_hi=None, y_hi=None) -> t
     cands = Candidates.concat(parts)
     if len(cands):
         keep = ~undecided[cands.row]
-        cands = Candidates(*(getattr(cands, f)[keep] for f in _CAND_FIELDS))
+        cands = Candidates(*(getattr(cands, f)[keep] for f in CAND_FIELDS))
     return cands, undecided
 
 

@@ -18,9 +18,11 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+from .geometry import Side
 from .scenario import Tie
 
-__all__ = ["LEFT", "RIGHT", "STRAIGHT", "heading_error_deg", "is_tie", "reflect_deg", "tie_sigmas", "turn_sigmas"]
+__all__ = ["LEFT", "RIGHT", "STRAIGHT", "CHORD_DIRECTION", "heading_error_deg", "is_tie", "reflect_deg", "tie_sigmas",
+           "turn_sigmas"]
 
 LEFT, RIGHT, STRAIGHT = 1, -1, 0
 
@@ -62,3 +64,10 @@ def reflect_deg(heading: Fraction, horizontal_line: bool) -> Fraction:
     ``[0, 360)`` degrees: the exit heading of a chord back through that line."""
     q = Fraction(heading)
     return (-q if horizontal_line else 180 - q) % 360
+
+
+#: per entry side, (left turn, right turn): +1 if a chord back through that side leaves it at a
+#: larger position ``s`` along the side than it entered (docs/model.md, "Border coordinates"), else
+#: -1.  Entering across S heading north, a left turn bends west, to smaller ``s``; the other sides
+#: follow by rotation (``s`` runs east on S and N, north on W and E).
+CHORD_DIRECTION = {Side.S: (-1, 1), Side.N: (1, -1), Side.W: (1, -1), Side.E: (-1, 1)}

@@ -17,7 +17,6 @@ The expected verdicts come from the 50-digit reference simulator, not from the v
 
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from fractions import Fraction
@@ -31,10 +30,9 @@ from vfexact import Outcome, Scenario, simulate
 from vfexact.fields import random_scenario
 from vfexact.geometry import Side
 from vfexact.verify import SIDE_INDEX, SIDES, VerifySettings, verify
-from vfexact.verify import exact_rules
 from vfexact.verify.branches import Tree, _circle_within
 from vfexact.verify.codes import _SAFE, _UNDECIDED, _UNSAFE
-from vfexact.verify.follower import Follower
+from vfexact.verify.follower import Follower, FollowerRules
 from vfexact.verify.layout import Layout
 from vfexact.verify.propagation import Propagator
 
@@ -125,17 +123,17 @@ _RING_LOOPS = [
 ]
 
 
-def _follower_without_sets(sc):
+def _follower_without_sets(sc, **rules):
     """A follower whose border sets are undecided everywhere: every configuration is followed until
     its branches reach the map edge, a goal, or close a cycle."""
     L = Layout(sc, VerifySettings(s_boxes=8, heading_boxes=8, line_boxes=16))
     P = Propagator(L)
     P.S2o[:] = True
     P.S1o[:] = True
-    return Follower(P)
+    return Follower(P, FollowerRules(**rules))
 
 
-def test_exact_centres_close_cycles_through_coincidences(monkeypatch):
+def test_exact_centres_close_cycles_through_coincidences():
     sc = Scenario.from_rows(_RING, cell_size=Fraction(5, 2), turn_radius=Fraction(6, 5), tie="left",
                             outside="obstacle")
     pts = np.array(_RING_LOOPS)
@@ -143,8 +141,7 @@ def test_exact_centres_close_cycles_through_coincidences(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
     # the same follower without the exact values: the enclosures grow each lap and never close
-    monkeypatch.setattr(Follower, "_exact_state", lambda *a, **k: None)
-    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+    assert _follower_without_sets(sc, exact_states=False).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
 def test_affine_forms():
@@ -157,7 +154,7 @@ def test_affine_forms():
     assert lin([(1, None)], 0) is None
 
 
-def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
+def test_exact_perpendicular_crossing_takes_the_tie_rule():
     """Deep-tier seed 2 (adversarial, d = 1, r = 4.82, tie "both"): a circle centred exactly on the
     grid line y = 5 crosses it perpendicularly, at exactly 270 degrees, into a cell commanding 90: a
     tie, and under "both" one of the two turns reaches the obstacle.  The branch knows the heading
@@ -170,8 +167,7 @@ def test_exact_perpendicular_crossing_takes_the_tie_rule(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.OBSTACLE
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNSAFE] * len(pts)
     # with the heading only as an enclosure, the two turns are an AND (which is true is unknown)
-    monkeypatch.setattr(Follower, "_intern_heading", lambda self, q, enclosure: -1)
-    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+    assert _follower_without_sets(sc, exact_headings=False).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
 # Another 4 x 4 part of the same field, one row higher: cells commanding 73.3 and 253.3 degrees
@@ -182,7 +178,7 @@ _UTURNS = [[180, Fraction(346, 5), 0, 0],
            [270, 0, 270, Fraction(439, 2)]]
 
 
-def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
+def test_line_offsets_close_cycles_of_u_turns():
     """Loops of two U-turns (at the tie, and a half circle over three cells) joined by straight
     flights at 73.3 and 253.3 degrees: the position along a border is an irrational function of
     the line flown, but the line's offset is an affine form that returns exactly to itself."""
@@ -193,8 +189,7 @@ def test_line_offsets_close_cycles_of_u_turns(monkeypatch):
         assert simulate(sc, *p, digits=50).outcome is Outcome.LOOP
     assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_SAFE] * len(pts)
     # without unknowns for the line offsets the enclosures grow each lap and never close
-    monkeypatch.setattr(exact_rules, "_OFFSET_UNKNOWNS_AFTER", 10**9)
-    assert _follower_without_sets(sc).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
+    assert _follower_without_sets(sc, line_offsets=False).classify(pts, 400).tolist() == [_UNDECIDED] * len(pts)
 
 
 # Three by two cells of the same field (north row first): a figure of eight round the grid point (5, 2.5).

@@ -232,6 +232,8 @@ class ExactRules:
         value is not used.  ``circ``, ``hidx``, ``h_lo``, ``h_hi`` and the candidates' positions are
         updated in place.
         """
+        if not self.rules.exact_states:
+            return
         n = len(br)
         if not len(cands) or not n:
             return
@@ -242,7 +244,7 @@ class ExactRules:
         else:  # exact headings off the lines (qh): few
             axis_row = np.array([q % 90 == 0 for q in exact_heads], dtype=bool)
         rel = (br.qs >= 0) | (br.qcx >= 0) | (br.qcy >= 0) | (br.qn >= 0) | (br.qcn >= 0) | axis_row
-        if exact_heads is not None and steps >= _OFFSET_UNKNOWNS_AFTER:
+        if exact_heads is not None and self.rules.line_offsets and steps >= _OFFSET_UNKNOWNS_AFTER:
             rel |= ~axis_row
         sel = np.nonzero((code == 3) & rel[cands.row])[0]
         if not len(sel):
@@ -401,7 +403,7 @@ class ExactRules:
         qn = int(br.qn[row])
         if qn >= 0:
             n_in = self._qv[qn]
-        elif steps >= _OFFSET_UNKNOWNS_AFTER:
+        elif self.rules.line_offsets and steps >= _OFFSET_UNKNOWNS_AFTER:
             n_in = new_sym.get(("n", row))
             if n_in is None:
                 n_in = new_sym[("n", row)] = self._new_unknown(None, int(br.bid[row]), int(br.hidx[row]), int(br.node[row]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from fractions import Fraction
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -27,6 +28,24 @@ if TYPE_CHECKING:
     from .propagation import Propagator
 
 
+@dataclass(frozen=True)
+class FollowerRules:
+    """Which of the follower's rules on exact data are on: all of them in every verification; one is
+    turned off only to measure what it decides (the tests do).  Turning a rule off never makes an
+    answer wrong, only more often "undecided".
+
+    ``exact_states``: exact circle centres, exit positions and exit headings of branches that know
+    them (:meth:`ExactRules._exact_state`); ``exact_headings``: exact headings of branches off the
+    exact-heading lines (otherwise only their enclosures are kept, and a tie there is an AND of the
+    two turns); ``line_offsets``: unknowns for the offsets of the lines that branches fly after a few
+    crossings (:data:`vfexact.verify.exact_rules._OFFSET_UNKNOWNS_AFTER`), which close loops of
+    straight flights."""
+
+    exact_states: bool = True
+    exact_headings: bool = True
+    line_offsets: bool = True
+
+
 def _checked_points(points) -> np.ndarray:
     """``points`` as an ``(N, 3)`` float array of finite (x, y, theta), or :class:`InputError`."""
     try:
@@ -41,7 +60,8 @@ def _checked_points(points) -> np.ndarray:
 
 
 class Follower(CircleRules, ExactRules):
-    def __init__(self, prop: Propagator):
+    def __init__(self, prop: Propagator, rules: FollowerRules | None = None):
+        self.rules = rules if rules is not None else FollowerRules()
         self.P = prop
         self.L = prop.L
         sc, T = self.L.sc, self.L.T
@@ -91,6 +111,8 @@ class Follower(CircleRules, ExactRules):
         return _interned(self._qcn, self._qcn_i, (th, form))
 
     def _intern_heading(self, q: Fraction, enclosure: tuple[float, float]) -> int:
+        if not self.rules.exact_headings:
+            return -1
         hit = _interned(self._hv, self._hi, q)
         if hit == len(self._hv_enc):
             self._hv_enc.append(enclosure)

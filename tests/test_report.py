@@ -297,7 +297,7 @@ def test_cli_verify_writes_html_and_figures(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "html:" not in text and "sampling:" not in text
     # report.json and the certificate (docs/certificate.md), no page and no figures
-    assert sorted(p.name for p in out2.iterdir()) == ["certificate.json", "report.json"]
+    assert sorted(p.name for p in out2.iterdir()) == ["certificate.json", "report.json", "verification.npz"]
     assert (out2 / "report.json").read_bytes() == json_with_html
 
 

@@ -200,6 +200,14 @@ def make_dir(path: str | Path) -> Path:
 # ---------------------------------------------------------------------------
 
 
+def add_from_option(p: argparse.ArgumentParser, what: str = "") -> None:
+    """``--from DIR``: reuse the verification a ``vfexact verify --out DIR`` saved, instead of verifying again."""
+    p.add_argument("--from", dest="from_dir", default=None, metavar="DIR",
+                   help="reuse the finished verification in DIR (written by vfexact verify --out DIR as "
+                        "DIR/verification.npz) instead of verifying the scenario again; refused when it is of "
+                        f"another scenario{what}")
+
+
 def add_progress_options(p: argparse.ArgumentParser) -> None:
     """``--progress [MODE]`` and ``--quiet`` (no display), on standard error."""
     from ..progress import MODES

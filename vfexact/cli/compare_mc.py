@@ -12,6 +12,7 @@ from ..mccompare import DEFAULT_REFINE_SAMPLES, compare_montecarlo, plot_compari
 from ..scenario import load_scenario
 from .args import (
     EXIT_OK,
+    add_from_option,
     add_progress_options,
     make_dir,
     non_negative_int,
@@ -21,7 +22,7 @@ from .args import (
     sample_list,
     tolerance,
 )
-from .verify import run_verify
+from .verify import verification
 
 __all__ = ["add_cli", "run"]
 
@@ -30,14 +31,14 @@ def add_cli(sub) -> argparse.ArgumentParser:
     """Register the ``compare-mc`` subcommand on an argparse subparsers object; returns its parser.
 
     ``vfexact compare-mc SCENARIO --samples 10,100,1000 [--seed S] [--repeats K]
-    [--out DIR] [--tol T] [--refine N] [--quiet] [--json]``.  Exit status 0
+    [--out DIR] [--tol T | --from DIR] [--refine N] [--quiet] [--json]``.  Exit status 0
     when the comparison ran, 2 on bad input.
     """
     p = sub.add_parser(
         "compare-mc",
         help="Monte Carlo against the exact verifier: the proved-unsafe cells sampling misses",
         description=(
-            "Run the exact verifier and Monte Carlo with N samples per cell for each N given, and "
+            "Run the exact verifier (or reuse a finished verification with --from DIR) and Monte Carlo with N samples per cell for each N given, and "
             "compare: the cells Monte Carlo finds, the cells the verifier proves unsafe that it "
             "misses (each with a witness confirmed by a 50-digit simulation), and per cell the "
             "probability 1 - (1 - p)^N that N uniform samples find it, from the certified unsafe "
@@ -58,6 +59,7 @@ def add_cli(sub) -> argparse.ArgumentParser:
                         f"(default {DEFAULT_REFINE_SAMPLES}; 0: the verifier's estimate only)")
     p.add_argument("--tol", type=tolerance, default=None, metavar="T",
                    help="verifier box size as a fraction of the cell size (default 1/32)")
+    add_from_option(p, " or with --tol")
     p.add_argument("--out", default="compare-mc-out", metavar="DIR",
                    help="directory for compare-mc.json and compare-mc.png (default compare-mc-out)")
     p.add_argument("--json", action="store_true", help="print the JSON report instead of the summary")
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if not scenario.free_cells():
         raise InputError("the scenario has no free cells")
     with progress_display(args, "compare-mc", err) as display:
-        vres = run_verify(scenario, args.tol, display=display)
+        vres = verification(args, scenario, display=display, tol=args.tol)
         mcs = []
         for rep in range(args.repeats):
             for n in args.samples:

@@ -11,9 +11,10 @@ from typing import TextIO
 from ..compare import WORST, RasterComparison, compare_raster, plot_comparison
 from ..raster import load_npz
 from ..scenario import load_scenario
-from .args import EXIT_FOUND, EXIT_OK, add_progress_options, make_dir, progress_display, reports_errors, tolerance
+from .args import (EXIT_FOUND, EXIT_OK, add_from_option, add_progress_options, make_dir, progress_display,
+                   reports_errors, tolerance)
 from .text import map_rows, scenario_line
-from .verify import run_verify
+from .verify import verification
 
 __all__ = ["add_cli", "run"]
 
@@ -21,7 +22,7 @@ __all__ = ["add_cli", "run"]
 def add_cli(sub) -> argparse.ArgumentParser:
     """Register the ``compare-raster`` subcommand on an argparse subparsers object; returns its parser.
 
-    ``vfexact compare-raster SCENARIO FILE.npz [--out DIR] [--tol T] [--quiet]
+    ``vfexact compare-raster SCENARIO FILE.npz [--out DIR] [--tol T | --from DIR] [--quiet]
     [--json] [--fail-on-missed]``.  The parser's default ``run`` is a
     function ``(args, out, err) -> int``: 0 when the comparison ran, 1 with
     ``--fail-on-missed`` when a bin is missed (proved), 2 on bad input (with
@@ -31,7 +32,8 @@ def add_cli(sub) -> argparse.ArgumentParser:
         "compare-raster",
         help="compare a raster (.npz) bin by bin with the exact verifier: missed and spurious bins",
         description=(
-            "Raster validation: run the exact verifier on SCENARIO, read the raster FILE.npz "
+            "Raster validation: run the exact verifier on SCENARIO (or reuse a finished verification "
+            "with --from DIR), read the raster FILE.npz "
             "(format vfexact.raster/1, docs/raster.md) and classify every bin of every directed "
             "border: missed (the raster says 0, the verifier proves unsafe configurations in it), "
             "spurious (the raster says 1, the verifier proves it safe), their undecided "
@@ -48,6 +50,7 @@ def add_cli(sub) -> argparse.ArgumentParser:
     p.add_argument("--tol", type=tolerance, default=None, metavar="T",
                    help="the verifier's box size as a fraction of the cell size (and of 180 degrees); "
                         "default 1/32")
+    add_from_option(p, " or with --tol")
     add_progress_options(p)
     p.add_argument("--json", action="store_true", help="print the JSON report instead of a summary")
     p.add_argument("--fail-on-missed", action="store_true",
@@ -136,7 +139,7 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     ras = load_npz(args.raster, scenario)
     outdir = make_dir(args.out) if args.out is not None else None
     with progress_display(args, "compare-raster", err) as display:
-        vres = run_verify(scenario, args.tol, display=display)
+        vres = verification(args, scenario, display=display, tol=args.tol)
     cmp = compare_raster(vres, ras)
     cmp = replace(cmp, raster_info={**cmp.raster_info, "file": Path(args.raster).name})
     written: list[str] = []

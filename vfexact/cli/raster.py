@@ -9,9 +9,10 @@ from typing import TextIO
 from ..errors import InputError
 from ..raster import RasterResult, bin_counts, from_exact, rasterize
 from ..scenario import Scenario, load_scenario
-from .args import EXIT_OK, add_progress_options, positive_int, positive_number, progress_display, reports_errors
+from .args import (EXIT_OK, add_from_option, add_progress_options, positive_int, positive_number, progress_display,
+                   reports_errors)
 from .text import render_map, scenario_line
-from .verify import run_verify
+from .verify import verification
 
 __all__ = ["add_cli", "run"]
 
@@ -20,7 +21,7 @@ def add_cli(sub) -> argparse.ArgumentParser:
     """Register the ``raster`` subcommand on an argparse subparsers object; returns its parser.
 
     ``vfexact raster SCENARIO [--ds M] [--dtheta DEG] --out FILE.npz
-    [--samples-per-bin K] [--from-exact] [--quiet]``.  The parser's default
+    [--samples-per-bin K] [--from-exact] [--from DIR] [--quiet]``.  The parser's default
     ``run`` is a function ``(args, out, err) -> int``: 0 when the raster was
     written, 2 on bad input (with one message on ``err``).
     """
@@ -32,7 +33,7 @@ def add_cli(sub) -> argparse.ArgumentParser:
             "their cells and propagate unsafe bins to a fixed point (the paper's Algorithm 1), "
             "then write the bins to an .npz file (docs/raster.md). Floating point, not certified. "
             "With --from-exact, run the exact verifier instead and write its certified outer "
-            "sets on the same bins."
+            "sets on the same bins; with --from DIR, take them from the finished verification in DIR."
         ),
     )
     p.add_argument("scenario", metavar="SCENARIO", help="scenario file (JSON, format version 1)")
@@ -45,6 +46,7 @@ def add_cli(sub) -> argparse.ArgumentParser:
                    help="sample each bin at the centres of a K x K sub-grid (default 1: the bin centre)")
     p.add_argument("--from-exact", action="store_true",
                    help="rasterise the exact verifier's certified outer sets instead of sampling")
+    add_from_option(p, "; implies --from-exact")
     add_progress_options(p)
     p.set_defaults(run=run)
     return p
@@ -84,10 +86,10 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     if out_path.parent and not out_path.parent.is_dir():
         raise InputError(f"cannot write {str(out_path)!r}: the directory {str(out_path.parent)!r} does not exist")
     with progress_display(args, "raster", err) as display:
-        if args.from_exact:
+        if args.from_exact or args.from_dir is not None:
             if args.samples_per_bin is not None:
                 raise InputError("--samples-per-bin applies to the sampled raster, not to --from-exact")
-            vres = run_verify(scenario, None, display=display)
+            vres = verification(args, scenario, display=display)
             res = from_exact(vres, args.ds, args.dtheta)
         else:
             spb = 1 if args.samples_per_bin is None else args.samples_per_bin

@@ -94,6 +94,19 @@ def run_verify(scenario: Scenario, tol: float | None, *, display: Any = None, wo
     return verify(scenario, st, progress=display, workers=workers)
 
 
+def verification(args: argparse.Namespace, scenario: Scenario, *, display: Any = None, tol: float | None = None):
+    """The verification a subcommand works on: the one saved in ``--from DIR`` (which must be of
+    ``scenario``), else a new run of :func:`run_verify` with ``tol``."""
+    if getattr(args, "from_dir", None) is None:
+        return run_verify(scenario, tol, display=display)
+    if tol is not None:
+        raise InputError("--tol sets the resolution of a new verification; with --from DIR the saved one is used "
+                         "as it is")
+    from ..verify import load_verification
+
+    return load_verification(args.from_dir, scenario)
+
+
 def _text(path: str, scenario: Scenario, res: Any, report: str, html: str | None = None, mc: Any = None) -> str:
     free = len(scenario.free_cells())
     unsafe, safe, und = res.unsafe_cells(), res.safe_cells(), res.undecided_cells()
@@ -153,8 +166,10 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         report = outdir / "report.json"
         res.to_json(report, scenario_path=args.scenario)
         from ..certify import write as write_certificate
+        from ..verify.saved import FILE_NAME as VERIFICATION_FILE
 
         cert = write_certificate(res, outdir / "certificate.json")
+        res.save(outdir / VERIFICATION_FILE)
         if not args.no_html:
             from ..report import write_report
 
@@ -170,6 +185,8 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
     out.write(_text(args.scenario, scenario, res, str(report), html, mc))
     out.write(f"certificate: {outdir / 'certificate.json'} ({cert['cover_parts']} cover parts; "
               f"{cert['safe_claims_withheld']} safe claims withheld as undecided)\n")
+    out.write(f"saved:     {outdir / VERIFICATION_FILE} (compare-raster, compare-mc and raster --from-exact "
+              f"reuse it with --from {outdir})\n")
     if res.stopped is not None:
         err.write(f"vfexact verify: {res.stopped_message}; the report is partial (every cell not decided is "
                   f"undecided)\n")

@@ -67,8 +67,9 @@ One job per module: :mod:`.settings` (resolution and budgets), :mod:`.codes`
 :mod:`.branches`, :mod:`.follower`, :mod:`.circles` and :mod:`.exact_rules`
 (following configurations and sets forward), :mod:`.boxproof` (the box
 proof), :mod:`.witnesses`, :mod:`.statistics` (unsafe fractions),
-:mod:`.result` (:class:`VerifyResult`, :class:`BorderTube`) and :mod:`.run`
-(:func:`verify`).  This module re-exports the public API.
+:mod:`.result` (:class:`VerifyResult`, :class:`BorderTube`), :mod:`.run`
+(:func:`verify`) and :mod:`.saved` (a verification saved to a file and loaded
+back).  This module re-exports the public API.
 """
 
 from __future__ import annotations
@@ -77,9 +78,11 @@ from ..verdicts import Verdict
 from .codes import SIDE_INDEX, SIDES, VERDICTS
 from .result import SCHEMA, BorderTube, CellReport, VerifyResult
 from .run import verify
+from .saved import load_verification, save_verification
 from .settings import VerifySettings
 from .statistics import UnsafeFraction, clopper_pearson
 from .witnesses import Witness
 
 __all__ = ["VerifySettings", "VerifyResult", "Witness", "BorderTube", "CellReport", "UnsafeFraction", "Verdict",
-           "verify", "SCHEMA", "clopper_pearson", "SIDES", "SIDE_INDEX", "VERDICTS"]
+           "verify", "SCHEMA", "clopper_pearson", "SIDES", "SIDE_INDEX", "VERDICTS", "load_verification",
+           "save_verification"]

@@ -411,6 +411,16 @@ class Propagator:
             pre[bid, :, 1:] = S1[bid].cumsum(axis=1)
         return grew
 
+    def load_sets(self, outer2, outer1, inner2, inner1, proved) -> None:
+        """Put saved sets back (:mod:`vfexact.verify.saved`): the outer and inner sets of every border,
+        their sums, and the cells the box proof proved safe."""
+        self.S2o[:], self.S1o[:], self.S2i[:], self.S1i[:] = outer2, outer1, inner2, inner1
+        self.proved[:] = proved
+        for which, (S2, S1) in (("outer", (self.S2o, self.S1o)), ("inner", (self.S2i, self.S1i))):
+            sat, pre = self.sums[which]
+            sat[:, 1:, 1:] = S2.cumsum(axis=1).cumsum(axis=2)
+            pre[:, :, 1:] = S1.cumsum(axis=2)
+
     def _upstream(self, bid: int) -> int | None:
         """The free cell whose exit is directed border ``bid`` (the cell behind it), or None."""
         L = self.L

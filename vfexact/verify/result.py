@@ -212,6 +212,13 @@ class VerifyResult:
                                         np.asarray(hidx, dtype=np.int64), self.settings.max_crossings)
         return [VERDICTS[int(c)] for c in codes]
 
+    def save(self, path) -> Path:
+        """Write this result to ``path`` for :func:`~vfexact.verify.load_verification` (format
+        ``vfexact.verification/1``, :mod:`vfexact.verify.saved`); returns the path."""
+        from .saved import save_verification
+
+        return save_verification(self, path)
+
     def border_set(self, i: int, j: int, side: str | Side) -> "BorderTube":
         """The enclosure of ``B_b`` on the directed border into free cell ``(i, j)`` across ``side``."""
         side = Side(side)

@@ -1,9 +1,9 @@
 """Figures of the verification report (``vfexact.report``, ``docs/report.md``).
 
-Every public function takes a :class:`~vfexact.verify.VerifyResult` and
-returns a :class:`Rendered`: the figure as SVG (vector, for the page and for
-print) and as PNG (for slides), and a small dict describing what it shows
-(for the captions of ``report.html``):
+Every public figure function takes a :class:`~vfexact.verify.VerifyResult`
+and returns a :class:`matplotlib.figure.Figure`; given ``ax=`` (an existing
+:class:`~matplotlib.axes.Axes`) it draws into that axes instead and returns
+the axes' figure:
 
 * :func:`safety_map` — the verdict of every cell, obstacles, goals, the
   commanded heading of every free cell as an arrow, and ``(i, j)`` labels;
@@ -13,9 +13,17 @@ print) and as PNG (for slides), and a small dict describing what it shows
   Monte Carlo sample reached the obstacle marked, and the proved-unsafe cells
   sampling missed framed, with their witnesses (the paper's Fig. 23);
 
+Each has a twin ``draw_NAME(...)`` (same arguments) that returns
+``(figure, info)``: the figure and a small dict describing what it shows (the
+captions of ``report.html`` use it); the public function is
+``draw_NAME(...)[0]``, so there is one drawing code path per figure.
+:func:`render` turns a figure into a :class:`Rendered`: SVG (vector, for the
+page and for print), PNG (for slides) and the info, which is what the report
+writes.
+
 The figures of one border or one cell (border sets, heading slices) are in
 :mod:`vfexact.figures_cell`, drawn with the pieces this module makes public
-(:func:`render`, :func:`verdict_boxes`, :func:`verdict_patch`, ...).
+(:func:`style`, :func:`verdict_boxes`, :func:`verdict_patch`, ...).
 
 Conventions shared by every figure: the colours and hatches of
 :mod:`vfexact.palette` (one meaning each); headings displayed in degrees in
@@ -27,20 +35,24 @@ which colour means what.
 
 Determinism: the figures are drawn with matplotlib's object-oriented API on
 the Agg canvas (no pyplot, no global backend switch) under matplotlib's
-default style, whatever the user's ``matplotlibrc`` says, with a fixed SVG
-hash salt and without date or software metadata, so the same result gives
-byte-identical SVG and PNG files with the same software versions.
+default style with a few sizes of vfexact's (:func:`style`), whatever the
+user's ``matplotlibrc`` says; :func:`render` writes them under the same
+style with a fixed SVG hash salt and without date or software metadata, so
+the same result gives byte-identical SVG and PNG files with the same
+software versions.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 from fractions import Fraction
-from typing import NamedTuple
+from typing import Iterator, NamedTuple
 
 import numpy as np
 
+from .errors import InputError
 from .geometry import Side
 from .palette import HATCH, HATCH_INK, MARKERS, STATUS, WITNESS
 from .scenario import CellKind, Outside, exact_text
@@ -51,16 +63,22 @@ __all__ = [
     "CELL_LABEL_MAX",
     "Rendered",
     "safety_map",
+    "draw_safety_map",
     "choose_witnesses",
     "witness_map",
+    "draw_witness_map",
     "montecarlo_overlay",
+    "draw_montecarlo_overlay",
+    "overlay_category",
     "map_axes",
     "draw_verdicts",
     "draw_sampled",
     "sampled_legend",
     "verdict_boxes",
     "render",
+    "style",
     "new_figure",
+    "png_size",
     "verdict_patch",
     "heading_text",
     "heading_axis",
@@ -106,6 +124,7 @@ def display_deg(theta_deg: float) -> float:
 
 
 def new_figure(w: float, h: float):
+    """A new ``w`` x ``h`` inch :class:`~matplotlib.figure.Figure` on the Agg canvas (no pyplot)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -114,8 +133,11 @@ def new_figure(w: float, h: float):
     return fig
 
 
-def render(draw, *args, **kw) -> Rendered:
-    """Run ``draw(*args, **kw) -> (fig, info)`` under matplotlib's defaults; return SVG, PNG and info."""
+@contextlib.contextmanager
+def style() -> Iterator[None]:
+    """The style every figure is drawn and rendered in: matplotlib's defaults (whatever the user's
+    ``matplotlibrc`` says) with vfexact's font sizes and hatch ink, a fixed SVG hash salt and text as paths.
+    The user's settings are back after the block."""
     import matplotlib as mpl
 
     defaults = {k: v for k, v in mpl.rcParamsDefault.items() if k not in ("backend", "backend_fallback", "interactive")}
@@ -135,15 +157,41 @@ def render(draw, *args, **kw) -> Rendered:
             "svg.hashsalt": "vfexact",
             "svg.fonttype": "path",
         })
-        fig, info = draw(*args, **kw)
+        yield
+
+
+def render(fig, info: dict | None = None) -> Rendered:
+    """``fig`` (a :class:`~matplotlib.figure.Figure`) as SVG and PNG file contents, with ``info``
+    (default ``{}``): what ``report.html`` embeds and writes to ``figures/``.
+
+    Written under :func:`style`, cropped to the drawing's tight box padded by
+    0.12 inch, on white, the SVG at 100 dpi and the PNG at 150 dpi, without
+    date or software metadata.  Usually ``render(*draw_safety_map(result))``.
+    """
+    from matplotlib.figure import Figure
+
+    if not isinstance(fig, Figure):
+        raise InputError(f"render needs a matplotlib Figure, got {type(fig).__name__}")
+    with style():
         # the tight box once, for both files (each savefig with "tight" would draw the figure twice)
-        bbox = fig.get_tightbbox(fig.canvas.get_renderer()).padded(0.12)
+        bbox = fig.get_tightbbox().padded(0.12)
         out = []
         for fmt, meta, dpi in (("svg", {"Date": None, "Creator": None}, 100), ("png", {"Software": None}, _PNG_DPI)):
             buf = io.BytesIO()
             fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches=bbox, metadata=meta, facecolor="white")
             out.append(buf.getvalue())
-    return Rendered(out[0], out[1], info)
+    return Rendered(out[0], out[1], {} if info is None else info)
+
+
+def _target_axes(ax, name: str, size: tuple[float, float]):
+    """``ax`` checked to be an Axes, or the axes of a new ``size`` figure."""
+    from matplotlib.axes import Axes
+
+    if ax is None:
+        return new_figure(*size).add_subplot(1, 1, 1)
+    if not isinstance(ax, Axes):
+        raise InputError(f"{name}: ax must be a matplotlib Axes, got {type(ax).__name__}")
+    return ax
 
 
 def png_size(png: bytes) -> tuple[int, int]:
@@ -160,11 +208,6 @@ def png_size(png: bytes) -> tuple[int, int]:
 
 def _index_step(n: int) -> int:
     return 1 if n <= 25 else 5 if n <= 125 else 10 * math.ceil(n / 250)
-
-
-def _map_axes(fig, sc, rect=None):
-    """New axes of a map (:func:`map_axes`)."""
-    return map_axes(fig.add_subplot(1, 1, 1) if rect is None else fig.add_axes(rect), sc)
 
 
 def map_axes(ax, sc):
@@ -418,15 +461,21 @@ def _counts(result) -> dict[str, int]:
     return counts
 
 
-def safety_map(result) -> Rendered:
-    """The verdict of every free cell with its commanded heading as an arrow."""
-    return render(_draw_safety_map, result)
+def safety_map(result, *, ax=None):
+    """The verdict of every free cell with its commanded heading as an arrow: a new Figure, or drawn into
+    the Axes ``ax`` (returning its figure)."""
+    return draw_safety_map(result, ax=ax)[0]
 
 
-def _draw_safety_map(result):
+def draw_safety_map(result, *, ax=None) -> tuple:
+    """:func:`safety_map` and what it shows: ``(figure, {"counts": {status: cells}, "labels": bool})``."""
+    with style():
+        return _draw_safety_map(result, ax)
+
+
+def _draw_safety_map(result, ax):
     sc = result.scenario
-    fig = new_figure(*_map_size(sc))
-    ax = _map_axes(fig, sc)
+    ax = map_axes(_target_axes(ax, "safety_map", _map_size(sc)), sc)
     _fill_cells(ax, sc, result.cell_status)
     d = float(sc.d)
     free = sc.free_cells()
@@ -452,7 +501,7 @@ def _draw_safety_map(result):
         _edge_legend(sc),
     ]
     _legend_below(ax, handles)
-    return fig, {"counts": counts, "labels": sc.nx <= CELL_LABEL_MAX and sc.ny <= CELL_LABEL_MAX}
+    return ax.figure, {"counts": counts, "labels": sc.nx <= CELL_LABEL_MAX and sc.ny <= CELL_LABEL_MAX}
 
 
 # ---------------------------------------------------------------------------
@@ -512,17 +561,25 @@ def _draw_witnesses(ax, result, picks, legend_rows: list):
     return drawn
 
 
-def witness_map(result, cap: int = WITNESS_CAP, mc=None) -> Rendered:
-    """The witnesses of :func:`choose_witnesses` on the map, numbered, with a legend naming each."""
-    return render(_draw_witness_map, result, cap, mc)
+def witness_map(result, cap: int = WITNESS_CAP, mc=None, *, ax=None):
+    """The witnesses of :func:`choose_witnesses` on the map, numbered, with a legend naming each: a new
+    Figure, or drawn into the Axes ``ax`` (returning its figure)."""
+    return draw_witness_map(result, cap, mc, ax=ax)[0]
 
 
-def _draw_witness_map(result, cap, mc):
+def draw_witness_map(result, cap: int = WITNESS_CAP, mc=None, *, ax=None) -> tuple:
+    """:func:`witness_map` and what it shows: ``(figure, {"unsafe": n, "shown": [cells], "cap": cap,
+    "missed_shown": n, "with_montecarlo": bool})``."""
+    with style():
+        return _draw_witness_map(result, cap, mc, ax)
+
+
+def _draw_witness_map(result, cap, mc, ax):
     from matplotlib.lines import Line2D
 
     sc = result.scenario
-    fig = new_figure(*_map_size(sc, extra_h=1.9 + 0.17 * math.ceil((min(cap, len(result.unsafe_cells())) + 3) / 2)))
-    ax = _map_axes(fig, sc)
+    size = _map_size(sc, extra_h=1.9 + 0.17 * math.ceil((min(cap, len(result.unsafe_cells())) + 3) / 2))
+    ax = map_axes(_target_axes(ax, "witness_map", size), sc)
     _fill_cells(ax, sc, result.cell_status, alpha=0.3, labels=False)
     unsafe = result.unsafe_cells()
     picks = choose_witnesses(result, cap, mc)
@@ -540,7 +597,7 @@ def _draw_witness_map(result, cap, mc):
     ax.legend([h for h, _ in allrows], [lab for _, lab in allrows], loc="upper center", bbox_to_anchor=(0.5, -0.09),
               ncol=2, frameon=False, handlelength=2.6, columnspacing=1.5,
               title="witnesses: start marker and number, trajectory" if rows else None, title_fontsize=8)
-    return fig, {"unsafe": len(unsafe), "shown": drawn, "cap": cap, "missed_shown": n_missed,
+    return ax.figure, {"unsafe": len(unsafe), "shown": drawn, "cap": cap, "missed_shown": n_missed,
                  "with_montecarlo": mc is not None}
 
 
@@ -615,16 +672,23 @@ def sampled_legend(contradiction: bool = False) -> list:
     return handles
 
 
-def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP) -> Rendered:
-    """Fig. 23: the exact verdicts, the cells with an unsafe Monte Carlo sample marked, the missed ones framed."""
-    return render(_draw_overlay, result, mc, cap)
+def montecarlo_overlay(result, mc, cap: int = WITNESS_CAP, *, ax=None):
+    """Fig. 23: the exact verdicts, the cells with an unsafe Monte Carlo sample marked, the missed ones framed:
+    a new Figure, or drawn into the Axes ``ax`` (returning its figure)."""
+    return draw_montecarlo_overlay(result, mc, cap, ax=ax)[0]
 
 
-def _draw_overlay(result, mc, cap):
+def draw_montecarlo_overlay(result, mc, cap: int = WITNESS_CAP, *, ax=None) -> tuple:
+    """:func:`montecarlo_overlay` and what it shows: ``(figure, {"counts": {category: cells}, "missed":
+    [cells], "shown": [cells], "cap": cap})`` (categories of :func:`overlay_category`)."""
+    with style():
+        return _draw_overlay(result, mc, cap, ax)
+
+
+def _draw_overlay(result, mc, cap, ax):
     sc = result.scenario
     cats = {c: overlay_category(result, mc, *c) for c in sc.free_cells()}
-    fig = new_figure(*_map_size(sc, extra_h=2.3))
-    ax = _map_axes(fig, sc)
+    ax = map_axes(_target_axes(ax, "montecarlo_overlay", _map_size(sc, extra_h=2.3)), sc)
     _fill_cells(ax, sc, result.cell_status, alpha=0.55, labels=False)
     marks = draw_sampled(ax, result, {c for c, k in cats.items() if k in ("both", "mc_only", "contradiction")}, cap)
     missed, drawn = marks["missed"], marks["drawn"]
@@ -635,4 +699,4 @@ def _draw_overlay(result, mc, cap):
                  f"sampling missed {len(missed)} of {n['both'] + n['missed']} proved-unsafe cells{capped}", pad=22)
     handles = sampled_legend(bool(n["contradiction"]))
     _legend_below(ax, handles, ncol=2)
-    return fig, {"counts": n, "missed": missed, "shown": drawn, "cap": cap}
+    return ax.figure, {"counts": n, "missed": missed, "shown": drawn, "cap": cap}

@@ -7,9 +7,15 @@
   multiples: the cell at eight headings, each a grid of configurations
   classified by the verifier (the paper's Figs. 5 and 14).
 
-Both return a :class:`~vfexact.figures.Rendered` (SVG, PNG, info) and follow
-the conventions of :mod:`vfexact.figures`: one palette, hatching as a second
-cue, deterministic output.
+Both return a :class:`matplotlib.figure.Figure` and follow the conventions
+of :mod:`vfexact.figures`: one palette, hatching as a second cue,
+deterministic output.  Given ``axes=`` (a sequence of Axes, one per panel:
+:func:`border_panels`, or ``len(SLICE_HEADINGS)``) they draw into those axes
+instead and return the first one's figure; then the caller's figure keeps its
+layout, and the legend and overall title that a new figure gets are left out
+(each panel keeps its own title and axis labels).  Their twins
+``draw_border_sets`` and ``draw_heading_slices`` return ``(figure, info)``
+(:func:`vfexact.figures.render` turns that into SVG and PNG).
 """
 
 from __future__ import annotations
@@ -19,13 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from .figures import (SIDE_NAME, SIDES, Rendered, display_deg, heading_axis, heading_text, new_figure, render, runs,
+from .errors import InputError
+from .figures import (SIDE_NAME, SIDES, display_deg, heading_axis, heading_text, new_figure, runs, style,
                       verdict_boxes, verdict_patch)
 from .geometry import Side
 from .palette import STATUS
 from .scenario import CellKind, Outside
 
-__all__ = ["border_sets", "choose_borders", "choose_tube_cell", "heading_slices", "slice_points", "SLICE_HEADINGS"]
+__all__ = ["border_sets", "draw_border_sets", "border_panels", "choose_borders", "choose_tube_cell", "heading_slices",
+           "draw_heading_slices", "slice_points", "SLICE_HEADINGS"]
 
 #: The headings of the slices of :func:`heading_slices`, in degrees.
 SLICE_HEADINGS = (0, 45, 90, 135, 180, 225, 270, 315)
@@ -91,17 +99,53 @@ def choose_borders(result, count: int = 4) -> list[tuple[tuple[int, int], Side, 
     return out
 
 
-def border_sets(result, count: int = 4) -> Rendered:
+def _panel_axes(axes, needed: int, name: str) -> list:
+    """``axes`` (a sequence or array of Axes) as a flat list, checked to hold ``needed`` Axes."""
+    from matplotlib.axes import Axes
+
+    if isinstance(axes, Axes):
+        flat = [axes]
+    else:
+        try:
+            flat = list(np.ravel(np.asarray(axes if isinstance(axes, np.ndarray) else list(axes), dtype=object)))
+        except TypeError:
+            raise InputError(f"{name}: axes must be a sequence of matplotlib Axes, got {type(axes).__name__}") from None
+    if len(flat) != needed:
+        raise InputError(f"{name} draws {needed} panel{'s' if needed != 1 else ''} here, so axes must hold "
+                         f"{needed} Axes, got {len(flat)}")
+    for a in flat:
+        if not isinstance(a, Axes):
+            raise InputError(f"{name}: axes must hold matplotlib Axes, got {type(a).__name__}")
+    return flat
+
+
+def border_panels(result, count: int = 4) -> int:
+    """How many axes :func:`border_sets` ``(result, count)`` draws: one per border of :func:`choose_borders`,
+    or 1 (a note) when every outer set is empty."""
+    return max(1, len(choose_borders(result, count)))
+
+
+def border_sets(result, count: int = 4, *, axes=None):
     """Outer vs inner sets of :func:`choose_borders` in ``(s, θ)``: s in metres, θ in degrees.
 
     The heading axis of every panel shows the directed border's open half
     circle of headings into the cell, increasing upwards, labelled in
     ``[0°, 360°)``: across a west side it runs from 270° through 0° to 90°.
+    A new Figure (panels in two columns, the legend below), or drawn into
+    ``axes``, :func:`border_panels` Axes (an :class:`~vfexact.errors.InputError`
+    for another number), returning the first one's figure.
     """
-    return render(_draw_border_sets, result, count)
+    return draw_border_sets(result, count, axes=axes)[0]
 
 
-def _draw_border_sets(result, count):
+def draw_border_sets(result, count: int = 4, *, axes=None) -> tuple:
+    """:func:`border_sets` and what it shows: ``(figure, {"borders": [{"cell", "side", "area_inner",
+    "area_outer", "lines"}, ...]})``."""
+    with style():
+        return _draw_border_sets(result, count, axes)
+
+
+def _draw_border_sets(result, count, axes):
     import matplotlib.patheffects as pe
     from matplotlib.lines import Line2D
 
@@ -110,17 +154,21 @@ def _draw_border_sets(result, count):
     n = max(1, len(chosen))
     ncols = min(2, n)
     nrows = math.ceil(n / ncols)
-    fig = new_figure(4.4 * ncols + 0.4, 3.4 * nrows + 1.1)
+    if axes is None:
+        fig = new_figure(4.4 * ncols + 0.4, 3.4 * nrows + 1.1)
+        panels = [fig.add_subplot(nrows, ncols, k + 1) for k in range(n)]
+    else:
+        panels = _panel_axes(axes, n, "border_sets")
+        fig = panels[0].figure
     info = {"borders": []}
     if not chosen:
-        ax = fig.add_subplot(1, 1, 1)
+        ax = panels[0]
         ax.axis("off")
         ax.text(0.5, 0.5, "Every outer set is empty:\nno configuration on any border reaches the obstacle (proved).",
                 ha="center", va="center", transform=ax.transAxes)
         return fig, info
     stroke = [pe.Stroke(linewidth=5.0, foreground="#000000"), pe.Normal()]
-    for k, ((i, j), side, t) in enumerate(chosen):
-        ax = fig.add_subplot(nrows, ncols, k + 1)
+    for ax, ((i, j), side, t) in zip(panels, chosen):
         code = (t.outer2.astype(np.int8) + (t.inner2 & t.outer2).astype(np.int8))
         he = np.degrees(t.heading_edges)
         shift = 360.0 if he[0] < -1e-9 else 0.0
@@ -149,6 +197,8 @@ def _draw_border_sets(result, count):
             "cell": (i, j), "side": side.value, "area_inner": ai, "area_outer": ao,
             "lines": [heading_text(h) for h in t.lines],
         })
+    if axes is not None:  # the caller's figure: its layout and legends are the caller's
+        return fig, info
     handles = [
         verdict_patch("unsafe", "inner box: proved unsafe"),
         verdict_patch("undecided", "outer box, not inner: undecided band"),
@@ -198,18 +248,35 @@ def slice_points(result, cell: tuple[int, int], n: int = 16,
     return pts, result.classify(pts)
 
 
-def heading_slices(result, cell: tuple[int, int] | None = None, n: int = 16) -> Rendered:
-    """``cell``'s backward reachable tube (default :func:`choose_tube_cell`) at eight headings."""
-    return render(_draw_slices, result, cell, n)
+def heading_slices(result, cell: tuple[int, int] | None = None, n: int = 16, *, axes=None):
+    """``cell``'s backward reachable tube (default :func:`choose_tube_cell`) at eight headings.
+
+    A new Figure (two rows of four panels, the legend below), or drawn into
+    ``axes``, one Axes per heading of :data:`SLICE_HEADINGS` (an
+    :class:`~vfexact.errors.InputError` for another number), returning the
+    first one's figure.
+    """
+    return draw_heading_slices(result, cell, n, axes=axes)[0]
 
 
-def _draw_slices(result, cell, n):
+def draw_heading_slices(result, cell: tuple[int, int] | None = None, n: int = 16, *, axes=None) -> tuple:
+    """:func:`heading_slices` and what it shows: ``(figure, {"cell", "grid", "headings", "points", "unsafe",
+    "undecided", "per_heading"})``."""
+    with style():
+        return _draw_slices(result, cell, n, axes)
+
+
+def _draw_slices(result, cell, n, axes):
     from matplotlib.lines import Line2D
 
     sc = result.scenario
     cell = cell if cell is not None else choose_tube_cell(result)
     heads = SLICE_HEADINGS
-    fig = new_figure(8.6, 5.3)
+    if axes is None:
+        fig = new_figure(8.6, 5.3)
+    else:
+        panels = _panel_axes(axes, len(heads), "heading_slices")
+        fig = panels[0].figure
     info: dict = {"cell": cell, "grid": (n, n), "headings": list(heads)}
     if cell is None:  # pragma: no cover - a scenario always has a free cell
         return fig, info
@@ -225,8 +292,9 @@ def _draw_slices(result, cell, n):
     wdeg = display_deg(math.degrees(w.theta)) if w is not None else None
     near = (min(range(len(heads)), key=lambda k: min(abs(wdeg - heads[k]), 360 - abs(wdeg - heads[k])))
             if wdeg is not None else None)
-    axes = fig.subplots(2, 4, sharex=True, sharey=True)
-    for k, (ax, h) in enumerate(zip(axes.ravel(), heads)):
+    if axes is None:
+        panels = list(fig.subplots(2, 4, sharex=True, sharey=True).ravel())
+    for k, (ax, h) in enumerate(zip(panels, heads)):
         # codes[k] is indexed [y, x]; boxes want [x, y]
         verdict_boxes(ax, codes[k].T, edges_x, edges_y, f"slice{h}")
         ax.set_xlim(i * d, (i + 1) * d)
@@ -244,10 +312,17 @@ def _draw_slices(result, cell, n):
         if k == near:
             ax.plot([w.x], [w.y], marker="*", ms=11, color="#ffffff", mec="#000000", mew=1.0, ls="", zorder=7,
                     clip_on=False)
-    for ax in axes[1]:
-        ax.set_xlabel("x (m)")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("y (m)")
+    # axis labels on the outer panels of a grid (every panel of axes not in one)
+    for ax in panels:
+        spec = ax.get_subplotspec()
+        if spec is None or spec.is_last_row():
+            ax.set_xlabel("x (m)")
+    for ax in panels:
+        spec = ax.get_subplotspec()
+        if spec is None or spec.is_first_col():
+            ax.set_ylabel("y (m)")
+    if axes is not None:  # the caller's figure: its layout, title and legends are the caller's
+        return fig, info
     cmd = sc.heading(i, j)
     fig.suptitle(f"Backward reachable tube in cell ({i}, {j}), command {heading_text(cmd)}°: the cell at eight "
                  f"headings,\n{n} × {n} positions each, every one classified by the verifier", fontsize=9.5)

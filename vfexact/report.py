@@ -647,19 +647,20 @@ def write_report(result, out_dir, scenario_path=None, montecarlo=None, *, json_p
         fig_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output directory {str(fig_dir)!r}: {exc.strerror}") from None
-    jobs: list[tuple[str, Callable[[], FIG.Rendered]]] = [
-        ("safety-map", lambda: FIG.safety_map(result)),
-        ("border-sets", lambda: CELLFIG.border_sets(result, border_count)),
-        ("witnesses", lambda: FIG.witness_map(result, witness_cap, montecarlo)),
+    # each job draws a figure and says what it shows: (Figure, info)
+    jobs: list[tuple[str, Callable[[], tuple]]] = [
+        ("safety-map", lambda: FIG.draw_safety_map(result)),
+        ("border-sets", lambda: CELLFIG.draw_border_sets(result, border_count)),
+        ("witnesses", lambda: FIG.draw_witness_map(result, witness_cap, montecarlo)),
     ]
     if montecarlo is not None:
-        jobs.append(("montecarlo-overlay", lambda: FIG.montecarlo_overlay(result, montecarlo, witness_cap)))
-    jobs.append(("heading-slices", lambda: CELLFIG.heading_slices(result, tube_cell)))
+        jobs.append(("montecarlo-overlay", lambda: FIG.draw_montecarlo_overlay(result, montecarlo, witness_cap)))
+    jobs.append(("heading-slices", lambda: CELLFIG.draw_heading_slices(result, tube_cell)))
     figures: dict[str, FIG.Rendered] = {}
     for k, (stem, job) in enumerate(jobs):
         if progress:
             progress("figures", k, len(jobs))
-        fig = job()
+        fig = FIG.render(*job())
         figures[stem] = fig
         (fig_dir / f"{stem}.svg").write_bytes(fig.svg)
         (fig_dir / f"{stem}.png").write_bytes(fig.png)

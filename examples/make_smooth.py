@@ -2,7 +2,8 @@
 
 Run from anywhere: ``python examples/make_smooth.py`` rewrites the file next
 to this script; ``python examples/make_smooth.py --check`` exits 1 if the file
-differs from what this script writes.  The output depends only on this
+differs from what this script writes (2, with one line naming it, if it is
+missing or cannot be read).  The output depends only on this
 script (no randomness, headings rounded to one decimal place).
 
 The field: at the centre p of each free cell the commanded heading is the
@@ -77,7 +78,10 @@ def scenario_text() -> str:
 def main(argv: list[str]) -> int:
     text = scenario_text()
     if argv == ["--check"]:
-        current = OUT.read_text(encoding="utf-8") if OUT.exists() else ""
+        try:
+            current = OUT.read_text(encoding="utf-8")  # missing or unreadable: one line, exit status 2
+        except UnicodeDecodeError:
+            current = None  # not UTF-8 text: it differs
         if current != text:
             print(f"{OUT} differs from what {Path(__file__).name} writes; run it to regenerate", file=sys.stderr)
             return 1

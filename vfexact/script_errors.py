@@ -10,7 +10,8 @@ traceback:
 * a file that cannot be read or written (``OSError``: missing, a directory,
   no permission) — ``PROG: error: cannot use 'FILE': REASON``, exit status 2;
 * a closed pipe on standard output (``script | head``) — nothing more is
-  written, exit status 1, as ``vfexact`` does;
+  written, exit status :data:`EXIT_PIPE` (1); the ``vfexact`` command stops
+  the same way with the same helper (:func:`quiet_closed_stdout`);
 * Ctrl-C — ``PROG: interrupted``, exit status 130.
 
 Anything else is a bug and keeps its traceback.
@@ -25,14 +26,17 @@ from typing import Callable, Sequence
 
 from .errors import VfexactError
 
-__all__ = ["run_main", "EXIT_BAD_INPUT", "EXIT_PIPE"]
+__all__ = ["run_main", "quiet_closed_stdout", "EXIT_BAD_INPUT", "EXIT_PIPE"]
 
+#: Exit status of bad input: a file that is not what was expected, an argument out of range.
 EXIT_BAD_INPUT = 2
+#: Exit status when the reader of standard output went away (``| head``).
 EXIT_PIPE = 1
 
 
-def _quiet_stdout() -> None:
-    # the reader went away: flushing at exit would raise again
+def quiet_closed_stdout() -> None:
+    """After a ``BrokenPipeError`` on standard output: point it at ``os.devnull``, so that flushing what is
+    left at exit does not fail again (and Python prints no "Exception ignored" message)."""
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
@@ -49,7 +53,7 @@ def run_main(main: Callable[[Sequence[str] | None], int], argv: Sequence[str] | 
         sys.stdout.flush()
         return status
     except BrokenPipeError:
-        _quiet_stdout()
+        quiet_closed_stdout()
         return EXIT_PIPE
     except VfexactError as exc:
         sys.stderr.write(f"{prog}: error: {exc}\n")

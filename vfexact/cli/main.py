@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from typing import Sequence
 
 from .. import __version__
 from ..errors import VfexactError
+from ..script_errors import EXIT_PIPE, quiet_closed_stdout
 from . import check, compare_mc, compare_raster, export, montecarlo, plan, raster, simulate, verify
 from .args import EXIT_BAD_INPUT, EXIT_OK, Parser
 
@@ -62,9 +62,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         err.write("vfexact: interrupted\n")
         return 130
     except BrokenPipeError:
-        # the reader of standard output went away (e.g. `| head`): stop quietly
-        try:
-            sys.stdout = open(os.devnull, "w")
-        except OSError:
-            pass
-        return 1
+        # the reader of standard output went away (e.g. `| head`): stop quietly, as the example scripts do
+        quiet_closed_stdout()
+        return EXIT_PIPE

@@ -14,7 +14,7 @@ import vfexact as vf
 from vfexact import cli
 from vfexact.errors import InputError
 from vfexact.fields import smooth
-from vfexact.verify import VerifySettings, load_verification, verify
+from vfexact.verify import VerifySettings, load_verification, save_verification, verify
 from vfexact.verify.saved import FILE_NAME, FORMAT
 
 SMALL = VerifySettings(s_boxes=12, heading_boxes=12, line_boxes=48, samples_per_cell=32)
@@ -25,7 +25,7 @@ def saved(tmp_path_factory):
     """A 6 x 5 field with unsafe, safe and (at this resolution) possibly undecided cells, verified and saved."""
     sc = smooth(6, 5, seed=1, r=4, obstacle_fraction=0.1, outside="exit")
     res = verify(sc, SMALL)
-    path = res.save(tmp_path_factory.mktemp("saved") / FILE_NAME)
+    path = save_verification(res, tmp_path_factory.mktemp("saved") / FILE_NAME)
     return sc, res, path
 
 

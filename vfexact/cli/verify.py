@@ -166,10 +166,10 @@ def run(args: argparse.Namespace, out: TextIO, err: TextIO) -> int:
         report = outdir / "report.json"
         res.to_json(report, scenario_path=args.scenario)
         from ..certify import write as write_certificate
-        from ..verify.saved import FILE_NAME as VERIFICATION_FILE
+        from ..verify.saved import FILE_NAME as VERIFICATION_FILE, save_verification
 
         cert = write_certificate(res, outdir / "certificate.json")
-        res.save(outdir / VERIFICATION_FILE)
+        save_verification(res, outdir / VERIFICATION_FILE)
         if not args.no_html:
             from ..report import write_report
 

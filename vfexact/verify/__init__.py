@@ -63,7 +63,8 @@ The package
 -----------
 One job per module: :mod:`.settings` (resolution and budgets), :mod:`.codes`
 (shared codes), :mod:`.layout` (directed borders and their grids),
-:mod:`.propagation` (the fixed points), :mod:`.workers` (forked processes),
+:mod:`.pool` (forked processes), :mod:`.propagation` (the fixed points),
+:mod:`.workers` (classification and simulations split over processes),
 :mod:`.branches`, :mod:`.follower`, :mod:`.circles` and :mod:`.exact_rules`
 (following configurations and sets forward), :mod:`.boxproof` (the box
 proof), :mod:`.witnesses`, :mod:`.statistics` (unsafe fractions),

@@ -14,12 +14,12 @@ from ..turnrule import CHORD_DIRECTION
 
 from .codes import GROUP_VERTEX, SIDES, SIDE_INDEX, T_RECT1, T_RECT2, T_SAFE, T_UNKNOWN, T_UNSAFE
 from .layout import _index_range, _into_range, _sub_edges
-from .workers import _MIN_CHUNK_CELLS, _pool_images
+from .pool import _FORKED
 
 if TYPE_CHECKING:
     from .layout import Layout
     from .settings import VerifySettings
-    from .workers import Pool
+    from .pool import Pool
 
 
 #: storage types of the edge arrays (the edges of every mapped cell are kept: most of verify's memory)
@@ -83,6 +83,17 @@ class Edges:
         bad = np.bincount(src_s[real & (code_s != T_UNSAFE)], minlength=nbox)
         return Edges(**arrs, i0=i0, i1=i1, w=w, area=area, or_box=or_box, n_r2=n_r2, n_rect=n_rect,
                       outer_base=outer_base, inner_open=(have > 0) & (bad == 0))
+
+
+#: fewest cells worth sending to a worker process for their images
+_MIN_CHUNK_CELLS = 8
+
+
+def _pool_images(cells: list[int]):
+    P = _FORKED["prop"]
+    P.edges, P.counts = {}, {}
+    P._images(cells)
+    return P.edges, P.counts
 
 
 class Propagator:

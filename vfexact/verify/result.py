@@ -20,7 +20,8 @@ from ..verdicts import Verdict, as_points, cell_table, kind_grid, predecide, res
 from .codes import SIDES, SIDE_INDEX, VERDICTS
 from .follower import Follower
 from .statistics import UnsafeFraction
-from .workers import _MIN_CHUNK_POINTS, _classify_parallel, _resolve_workers
+from .pool import _resolve_workers
+from .workers import _MIN_CHUNK_POINTS, _classify_parallel
 
 if TYPE_CHECKING:
     from .layout import Layout
@@ -211,13 +212,6 @@ class VerifyResult:
         codes = self._F.classify_border(np.asarray(bids, dtype=np.int64), np.asarray(ss), np.asarray(th),
                                         np.asarray(hidx, dtype=np.int64), self.settings.max_crossings)
         return [VERDICTS[int(c)] for c in codes]
-
-    def save(self, path) -> Path:
-        """Write this result to ``path`` for :func:`~vfexact.verify.load_verification` (format
-        ``vfexact.verification/1``, :mod:`vfexact.verify.saved`); returns the path."""
-        from .saved import save_verification
-
-        return save_verification(self, path)
 
     def border_set(self, i: int, j: int, side: str | Side) -> "BorderTube":
         """The enclosure of ``B_b`` on the directed border into free cell ``(i, j)`` across ``side``."""

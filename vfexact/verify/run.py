@@ -23,7 +23,8 @@ from .statistics import clopper_pearson
 from .witnesses import (
     WITNESS_MORE_BACKUPS, Witness, _border_point, _outer_backup_points, _outer_border_configs, _witness_candidates,
 )
-from .workers import _classify_parallel, _open_pool, _resolve_workers, _simulate_parallel
+from .pool import _open_pool, _resolve_workers
+from .workers import _classify_parallel, _simulate_parallel
 
 
 def verify(scenario: Scenario, settings: VerifySettings | None = None, *, progress: Callable | None = None,

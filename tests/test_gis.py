@@ -251,7 +251,7 @@ def test_campus_cells_land_on_the_no_fly_zones():
 @pytest.mark.slow
 def test_campus_export_of_a_real_report(tmp_path):
     out = tmp_path / "campus"
-    assert main(["verify", str(CAMPUS / "scenario.json"), "--out", str(out), "--tol", "0.25", "--samples", "0",
+    assert main(["verify", str(CAMPUS / "scenario.json"), "--out", str(out), "--tol", "0.0625", "--samples", "0",
                  "--no-html", "--quiet"]) == 0
     assert main(["export", str(out), "--geojson", str(tmp_path / "c.geojson")]) == 0
     doc = json.loads((tmp_path / "c.geojson").read_text())

@@ -39,12 +39,16 @@ def _uniform_points(sc, rng, n):
     return pts, ci, cj
 
 
+#: cell passages the simulators follow before they answer "budget" (undecided) in these checks
+SIM_STEPS = 20_000
+
+
 def _check_scenario(sc, n_points, seed, settings, recheck=50):
     rng = np.random.default_rng(seed)
     res = verify(sc, settings)
     pts, ci, cj = _uniform_points(sc, rng, n_points)
     verdict = res.classify(pts)
-    codes = run(sc, ci, cj, pts[:, 0], pts[:, 1], pts[:, 2], max_steps=20_000)
+    codes = run(sc, ci, cj, pts[:, 0], pts[:, 1], pts[:, 2], max_steps=SIM_STEPS)
     truth = np.where(codes == OBSTACLE, "unsafe", np.where(codes == BUDGET, "?", "safe"))
     decided = verdict != "undecided"
     disagree = np.nonzero(decided & (truth != "?") & (verdict != truth))[0]
@@ -55,7 +59,9 @@ def _check_scenario(sc, n_points, seed, settings, recheck=50):
     for m in check:
         if not decided[m]:
             continue
-        o = simulate(sc, pts[m, 0], pts[m, 1], pts[m, 2], digits=50).outcome
+        # the same step budget as the float64 run: a 50-digit trajectory that circulates without closing
+        # exactly would otherwise run its default 100,000 steps (over a minute) only to answer "budget"
+        o = simulate(sc, pts[m, 0], pts[m, 1], pts[m, 2], digits=50, max_steps=SIM_STEPS).outcome
         if o is Outcome.BUDGET:
             continue
         expected = "unsafe" if o is Outcome.OBSTACLE else "safe"

@@ -27,8 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
             "which configurations (x, y, heading) following a grid of commanded headings "
             "can reach restricted airspace."
         ),
-        epilog="Exit status: 0 on success, 2 on bad input (the message says what and where), 3 when verify "
-               "stopped at its --max-seconds or --max-memory budget (its report is partial).",
+        epilog="Exit status: 0 on success; 1 when check rejects a claim, when --fail-on-unsafe or "
+               "--fail-on-missed finds what it looks for, and on a closed output pipe; 2 on bad input (the "
+               "message says what and where); 3 when verify stopped at its --max-seconds or --max-memory "
+               "budget (its report is partial).",
     )
     parser.add_argument("--version", action="version", version=f"vfexact {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=Parser)

@@ -15,7 +15,8 @@ say on which side they err.  See ``docs/sets.md``.
 
 from __future__ import annotations
 
-from ._core import Border, BorderSet, Membership, entry_border, exit_border, piece_domain, preimage, preimage_cell
+from ._core import Border, BorderSet, Membership, entry_border, exit_border
+from ._preimage import piece_domain, preimage, preimage_cell
 from ._curves import Crossing, Dual, DualOps, SetCurve, boundary_curves, crossings
 from ._formula import CurveRef, PieceRef
 from ._num import default_ops

@@ -8,8 +8,8 @@ exactly what the public functions draw.
 
 from __future__ import annotations
 
-import json
 import re
+from pathlib import Path
 
 import matplotlib as mpl
 import pytest
@@ -25,21 +25,8 @@ from vfexact.verify import verify
 
 FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=128, samples_per_cell=32)
 
-# unsafe, safe and undecided cells, an obstacle and a goal
-SMALL = {
-    "vfexact": 1,
-    "name": "small",
-    "cell_size": 10,
-    "turn_radius": 12,
-    "tie": "both",
-    "outside": "exit",
-    "rows": [
-        [0, 0, 0, 0, 0],
-        ["#", 0, 0, 0, "G"],
-        [90, 45, 0, 0, 0],
-        [90, 90, 22.5, 0, 0],
-    ],
-}
+# unsafe, safe and undecided cells, an obstacle and a goal (the scenario of tests/test_report.py)
+SMALL = Path(__file__).resolve().parent / "data" / "mixed-small.json"
 
 # the verdict colour of each SVG shape id cell-STATUS-... / box-STATUS-... (as tests/test_report_browser.py reads it)
 _SHAPE = re.compile(r'<g id="(?:cell|box)-(unsafe|safe|undecided)-[^"]*">\s*<path [^>]*?style="fill: (#[0-9a-f]{6})')
@@ -47,10 +34,8 @@ _EXPECTED = {"unsafe": OKABE_ITO["vermillion"], "safe": OKABE_ITO["bluish_green"
 
 
 @pytest.fixture(scope="module")
-def small(tmp_path_factory):
-    path = tmp_path_factory.mktemp("small") / "small.json"
-    path.write_text(json.dumps(SMALL), encoding="utf-8")
-    sc = load_scenario(path)
+def small():
+    sc = load_scenario(SMALL)
     res = verify(sc, FAST)
     assert res.unsafe_cells()
     return res, montecarlo(sc, samples_per_cell=20, seed=1)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import hashlib
-import json
 import os
 from html.parser import HTMLParser
 from pathlib import Path
@@ -24,20 +23,7 @@ DATE = "2026-01-02"
 FAST = VerifySettings(s_boxes=16, heading_boxes=16, line_boxes=128, samples_per_cell=32)
 
 # unsafe, safe and undecided cells, an obstacle and a goal; the name needs escaping
-SMALL = {
-    "vfexact": 1,
-    "name": "small <test> & \"co\"",
-    "cell_size": 10,
-    "turn_radius": 12,
-    "tie": "both",
-    "outside": "exit",
-    "rows": [
-        [0, 0, 0, 0, 0],
-        ["#", 0, 0, 0, "G"],
-        [90, 45, 0, 0, 0],
-        [90, 90, 22.5, 0, 0],
-    ],
-}
+SMALL = ROOT / "tests" / "data" / "mixed-small.json"
 
 
 class _Page(HTMLParser):
@@ -114,7 +100,7 @@ def corridor(tmp_path_factory):
 def small(tmp_path_factory):
     base = tmp_path_factory.mktemp("small")
     path = base / "small.json"
-    path.write_text(json.dumps(SMALL, indent=1), encoding="utf-8")
+    path.write_text(SMALL.read_text(encoding="utf-8"), encoding="utf-8")
     sc = load_scenario(path)
     res = verify(sc, FAST)
     mc = montecarlo(sc, samples_per_cell=40, seed=1)

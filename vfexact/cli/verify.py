@@ -97,7 +97,7 @@ def run_verify(scenario: Scenario, tol: float | None, *, display: Any = None, wo
 def verification(args: argparse.Namespace, scenario: Scenario, *, display: Any = None, tol: float | None = None):
     """The verification a subcommand works on: the one saved in ``--from DIR`` (which must be of
     ``scenario``), else a new run of :func:`run_verify` with ``tol``."""
-    if getattr(args, "from_dir", None) is None:
+    if args.from_dir is None:
         return run_verify(scenario, tol, display=display)
     if tol is not None:
         raise InputError("--tol sets the resolution of a new verification; with --from DIR the saved one is used "

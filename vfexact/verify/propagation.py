@@ -417,20 +417,24 @@ class Propagator:
         if grew:
             S2[bid] |= new2
             S1[bid] |= new1
-            sat, pre = self.sums[which]
-            sat[bid, 1:, 1:] = S2[bid].cumsum(axis=0).cumsum(axis=1)
-            pre[bid, :, 1:] = S1[bid].cumsum(axis=1)
+            self._refresh_sums(which, bid)
         return grew
+
+    def _refresh_sums(self, which: str, bid) -> None:
+        """Recompute the summed-area tables and line prefix sums of set ``which`` on border ``bid`` (an
+        index, or ``slice(None)`` for every border) from the sets."""
+        S2, S1 = (self.S2o, self.S1o) if which == "outer" else (self.S2i, self.S1i)
+        sat, pre = self.sums[which]
+        sat[bid, 1:, 1:] = S2[bid].cumsum(axis=-2).cumsum(axis=-1)
+        pre[bid, :, 1:] = S1[bid].cumsum(axis=-1)
 
     def load_sets(self, outer2, outer1, inner2, inner1, proved) -> None:
         """Put saved sets back (:mod:`vfexact.verify.saved`): the outer and inner sets of every border,
         their sums, and the cells the box proof proved safe."""
         self.S2o[:], self.S1o[:], self.S2i[:], self.S1i[:] = outer2, outer1, inner2, inner1
         self.proved[:] = proved
-        for which, (S2, S1) in (("outer", (self.S2o, self.S1o)), ("inner", (self.S2i, self.S1i))):
-            sat, pre = self.sums[which]
-            sat[:, 1:, 1:] = S2.cumsum(axis=1).cumsum(axis=2)
-            pre[:, :, 1:] = S1.cumsum(axis=2)
+        for which in ("outer", "inner"):
+            self._refresh_sums(which, slice(None))
 
     def _upstream(self, bid: int) -> int | None:
         """The free cell whose exit is directed border ``bid`` (the cell behind it), or None."""

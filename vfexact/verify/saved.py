@@ -22,7 +22,6 @@ carry an unconfirmed "unsafe").  Nothing is propagated again.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import zipfile
@@ -34,12 +33,13 @@ import numpy as np
 
 from ..budget import BudgetStop
 from ..errors import InputError
-from ..scenario import CellKind, Scenario, exact_text, loads_scenario
+from ..scenario import Scenario, exact_text, loads_scenario
 from .layout import Layout
 from .propagation import Propagator
-from .result import CellReport, VerifyResult
+from .result import CellReport, VerifyResult, _sha256_scenario as _sha256
 from .settings import VerifySettings
 from .witnesses import Witness
+from .workers import _simulate_jobs
 
 __all__ = ["FORMAT", "FILE_NAME", "save_verification", "load_verification"]
 
@@ -47,10 +47,6 @@ FORMAT = "vfexact.verification/1"
 #: the file's name in a ``vfexact verify --out`` directory
 FILE_NAME = "verification.npz"
 _ARRAYS = ("outer2", "inner2", "outer1", "inner1", "proved")
-
-
-def _sha256(sc: Scenario) -> str:
-    return hashlib.sha256(sc.to_json().encode("utf-8")).hexdigest()
 
 
 def save_verification(result: VerifyResult, path) -> Path:
@@ -145,11 +141,11 @@ def load_verification(path, scenario: Scenario | None = None) -> VerifyResult:
 
 
 def _cells(path: Path, sc: Scenario, rows) -> dict:
-    from ..sim import Outcome, simulate
+    from ..sim import Outcome
 
     if not isinstance(rows, list):
         raise _fail(path, "no cells")
-    free = {(i, j) for j in range(sc.ny) for i in range(sc.nx) if sc.kind(i, j) is CellKind.FREE}
+    free = set(sc.free_cells())
     out = {}
     for row in rows:
         try:
@@ -164,8 +160,7 @@ def _cells(path: Path, sc: Scenario, rows) -> dict:
         witness = None
         if w is not None:
             exact = Fraction(w["theta_deg_exact"]) if w["theta_deg_exact"] is not None else None
-            traj = (simulate(sc, w["x"], w["y"], theta_deg=exact, digits=50) if exact is not None
-                    else simulate(sc, w["x"], w["y"], w["theta"], digits=50))
+            (traj,) = _simulate_jobs(sc, [(None, w["x"], w["y"], w["theta"], exact, w["on_border"])])
             confirmed = traj.outcome is Outcome.OBSTACLE
             if bool(w.get("confirmed", True)) and not confirmed:
                 raise _fail(path, f"the witness of cell {cell} does not reach the obstacle ({traj.reason})")
